@@ -1,0 +1,25 @@
+cmake_minimum_required(VERSION 3.8)
+project(uav_planner_msgs)
+
+find_package(ament_cmake REQUIRED)
+find_package(rosidl_default_generators REQUIRED)
+find_package(std_msgs REQUIRED)
+find_package(geometry_msgs REQUIRED)
+
+rosidl_generate_interfaces(${PROJECT_NAME}
+  "msg/Cuboid.msg"
+  "msg/ObstacleMap.msg"
+  "msg/GroundUser.msg"
+  "msg/GroundUserArray.msg"
+  "msg/LinkBudget.msg"
+  "msg/PlanWaypoint.msg"
+  "msg/PlannedUser.msg"
+  "msg/Plan.msg"
+  "srv/RegisterUsers.srv"
+  "srv/UploadMission.srv"
+  "action/PlanMission.action"
+  DEPENDENCIES std_msgs geometry_msgs
+)
+
+ament_export_dependencies(rosidl_default_runtime)
+ament_package()

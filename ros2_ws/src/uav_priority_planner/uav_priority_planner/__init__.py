@@ -1,0 +1,1 @@
+"""Priority-aware line-of-sight mission planning for an emergency-response UAV."""
