@@ -1,0 +1,174 @@
+"""
+The problem's parameters, in one documented YAML config (defaults below; README lists them).
+
+``load_config(path, overrides)`` reads the YAML file, applies dotted overrides (from CLI
+flags or ROS parameters) and validates everything, naming any bad key.
+"""
+
+from dataclasses import dataclass, field
+from typing import Optional
+
+import yaml
+
+from .errors import ConfigError
+from .link import LinkBudget
+from .settings import check_fields, from_mapping, param, unflatten
+
+#: Names of the optimization methods the planner knows.
+METHODS = ('alg6',)
+
+
+@dataclass(frozen=True)
+class MapOptions:
+    """How map files become obstacles."""
+
+    level_height_m: float = param(3.0, 'height of one building:levels storey [m]', 0.0, 20.0, True)
+    default_height_m: float = param(
+        12.0, 'height of a building with neither height nor building:levels [m]', 0.0, 1000.0,
+        True)
+
+    def __post_init__(self) -> None:
+        check_fields(self)
+
+
+@dataclass(frozen=True)
+class OriginConfig:
+    """Geodetic origin of the local frame; all null: the centre of the map's bounding box."""
+
+    lat_deg: Optional[float] = param(None, 'origin latitude [deg]', -90.0, 90.0)
+    lon_deg: Optional[float] = param(None, 'origin longitude [deg]', -180.0, 180.0)
+    alt_m: float = param(0.0, 'origin ellipsoidal height [m]', -1e4, 1e5)
+
+    def __post_init__(self) -> None:
+        check_fields(self)
+        if (self.lat_deg is None) != (self.lon_deg is None):
+            raise ConfigError('origin: give both lat_deg and lon_deg, or neither')
+
+
+@dataclass(frozen=True)
+class UavConfig:
+    """The vehicle."""
+
+    altitude_m: Optional[float] = param(
+        None, 'flight altitude in the map frame [m]; null: tallest obstacle + altitude_margin_m',
+        0.0, 5000.0, True)
+    altitude_margin_m: float = param(10.0, 'margin over the tallest obstacle [m]', 0.0, 1000.0)
+    speed_mps: float = param(5.0, 'constant flight speed [m/s]', 0.0, 100.0, True)
+    t_max_s: float = param(2100.0, 'flight time of a full battery, E_max / P_UAV [s]', 0.0, None,
+                           True)
+
+    def __post_init__(self) -> None:
+        check_fields(self)
+
+
+@dataclass(frozen=True)
+class StationConfig:
+    """Charging station: lat/lon or x/y (not both); z null: the roof under it, else the ground."""
+
+    lat_deg: Optional[float] = param(None, 'station latitude [deg]', -90.0, 90.0)
+    lon_deg: Optional[float] = param(None, 'station longitude [deg]', -180.0, 180.0)
+    x_m: Optional[float] = param(None, 'station east coordinate in the map frame [m]')
+    y_m: Optional[float] = param(None, 'station north coordinate in the map frame [m]')
+    z_m: Optional[float] = param(None, 'station height [m]; null: roof under it, else 0', 0.0,
+                                 5000.0)
+
+    def __post_init__(self) -> None:
+        check_fields(self)
+        geo = (self.lat_deg is not None, self.lon_deg is not None)
+        loc = (self.x_m is not None, self.y_m is not None)
+        if geo[0] != geo[1] or loc[0] != loc[1]:
+            raise ConfigError('station: give lat_deg with lon_deg, and x_m with y_m')
+        if geo[0] and loc[0]:
+            raise ConfigError('station: give lat/lon or x/y, not both')
+
+
+@dataclass(frozen=True)
+class ServiceAreaConfig:
+    """Algorithm 3's grid."""
+
+    grid_spacing_m: float = param(5.0, 'service-area grid spacing at the flight altitude [m]',
+                                  0.1, 1000.0)
+
+    def __post_init__(self) -> None:
+        check_fields(self)
+
+
+@dataclass(frozen=True)
+class PlannerSettings:
+    """The optimizer."""
+
+    method: str = param('alg6', 'optimization method', choices=METHODS)
+    iw: float = param(2.0, 'priority exponent I_w of the objective sum(w^I_w t) [-]', 0.0, 50.0)
+    iterations: int = param(200, 'Algorithm 6 iterations I [-]', 1, 10_000_000)
+    time_limit_s: float = param(60.0, 'bound on the optimization [s]', 0.0, 86400.0, True)
+    seed: int = param(0, 'random seed [-]', 0, 2**63 - 1)
+    en_route_spacing_m: float = param(
+        2.0, 'sampling step along the path when looking for en-route service [m]', 0.01, 100.0)
+
+    def __post_init__(self) -> None:
+        check_fields(self)
+
+
+@dataclass(frozen=True)
+class Config:
+    """Every parameter of the problem."""
+
+    origin: OriginConfig = field(default_factory=OriginConfig)
+    map: MapOptions = field(default_factory=MapOptions)
+    uav: UavConfig = field(default_factory=UavConfig)
+    station: StationConfig = field(default_factory=StationConfig)
+    link: LinkBudget = field(default_factory=LinkBudget)
+    service_area: ServiceAreaConfig = field(default_factory=ServiceAreaConfig)
+    planner: PlannerSettings = field(default_factory=PlannerSettings)
+
+
+def load_config(path=None, overrides: Optional[dict] = None) -> Config:
+    """
+    Read a YAML config (or the defaults) and apply dotted overrides.
+
+    Parameters
+    ----------
+    path
+        YAML file, or None for the defaults.
+    overrides
+        {dotted.key: value}, e.g. {'planner.iw': 4.0}; None values are ignored.
+
+    Raises
+    ------
+    ConfigError
+        If the file cannot be read or parsed, or a key or value is invalid.
+
+    """
+    data: dict = {}
+    if path is not None:
+        try:
+            with open(path, encoding='utf-8') as src:
+                data = yaml.safe_load(src) or {}
+        except OSError as err:
+            raise ConfigError(f'config {path}: cannot read: {err.strerror}') from err
+        except yaml.YAMLError as err:
+            raise ConfigError(f'config {path}: not valid YAML: {err}') from err
+        if not isinstance(data, dict):
+            raise ConfigError(f'config {path}: top level must be a mapping')
+    for key, value in unflatten({k: v for k, v in (overrides or {}).items()
+                                 if v is not None}).items():
+        section = data.setdefault(key, {}) if isinstance(value, dict) else None
+        if section is None:
+            data[key] = value
+        elif isinstance(section, dict):
+            _merge(section, value)
+        else:
+            raise ConfigError(f'config key {key!r} must be a mapping')
+    try:
+        return from_mapping(Config, data)
+    except ConfigError as err:
+        where = f'config {path}: ' if path is not None else 'config: '
+        raise ConfigError(where + str(err)) from err
+
+
+def _merge(dst: dict, src: dict) -> None:
+    for k, v in src.items():
+        if isinstance(v, dict) and isinstance(dst.get(k), dict):
+            _merge(dst[k], v)
+        else:
+            dst[k] = v

@@ -1,0 +1,125 @@
+"""
+Geodetic <-> local ENU conversion, in one place.
+
+The local frame is East-North-Up in metres (REP 103) on the WGS84 ellipsoid, tangent at a
+geodetic origin. Conversions are exact (pymap3d's ellipsoidal formulas), vectorized.
+"""
+
+from dataclasses import dataclass
+import math
+from numbers import Real
+
+import numpy as np
+import pymap3d
+
+from .errors import InvalidInputError
+
+_WGS84 = pymap3d.Ellipsoid.from_name('wgs84')
+
+
+@dataclass(frozen=True)
+class GeodeticOrigin:
+    """
+    Geodetic origin of a local ENU frame (WGS84).
+
+    Parameters
+    ----------
+    lat_deg
+        Latitude [deg], in [-90, 90].
+    lon_deg
+        Longitude [deg], in [-180, 180].
+    alt_m
+        Ellipsoidal height [m] of the frame's z = 0.
+
+    """
+
+    lat_deg: float
+    lon_deg: float
+    alt_m: float = 0.0
+
+    def __post_init__(self) -> None:
+        for name, lo, hi in (('lat_deg', -90.0, 90.0), ('lon_deg', -180.0, 180.0),
+                             ('alt_m', -1e4, 1e5)):
+            value = getattr(self, name)
+            if not isinstance(value, Real) or not math.isfinite(value) or not lo <= value <= hi:
+                raise InvalidInputError(
+                    f'origin {name} must be a finite number in [{lo}, {hi}], got {value!r}')
+            object.__setattr__(self, name, float(value))
+
+    def to_dict(self) -> dict:
+        """Return the origin as a plain dict (the plan file's ``origin``)."""
+        return {'lat_deg': self.lat_deg, 'lon_deg': self.lon_deg, 'alt_m': self.alt_m}
+
+
+def geodetic_to_enu(lat_deg, lon_deg, alt_m, origin: GeodeticOrigin):
+    """
+    Convert WGS84 geodetic coordinates to local ENU metres about ``origin``.
+
+    Parameters
+    ----------
+    lat_deg, lon_deg
+        Latitude and longitude [deg], scalars or arrays of one shape.
+    alt_m
+        Ellipsoidal height [m], scalar or the same shape.
+    origin
+        Origin of the local frame.
+
+    Returns
+    -------
+    tuple of ndarray
+        (x_m, y_m, z_m): east, north, up [m].
+
+    Raises
+    ------
+    InvalidInputError
+        If a coordinate is not finite or a latitude/longitude is out of range.
+
+    """
+    lat = np.asarray(lat_deg, dtype=float)
+    lon = np.asarray(lon_deg, dtype=float)
+    alt = np.asarray(alt_m, dtype=float)
+    _check_geodetic(lat, lon, alt)
+    x, y, z = pymap3d.geodetic2enu(lat, lon, alt, origin.lat_deg, origin.lon_deg, origin.alt_m,
+                                   ell=_WGS84, deg=True)
+    return np.asarray(x), np.asarray(y), np.asarray(z)
+
+
+def enu_to_geodetic(x_m, y_m, z_m, origin: GeodeticOrigin):
+    """
+    Convert local ENU metres about ``origin`` to WGS84 geodetic coordinates.
+
+    Parameters
+    ----------
+    x_m, y_m, z_m
+        East, north, up [m], scalars or arrays of one shape.
+    origin
+        Origin of the local frame.
+
+    Returns
+    -------
+    tuple of ndarray
+        (lat_deg, lon_deg, alt_m).
+
+    Raises
+    ------
+    InvalidInputError
+        If a coordinate is not finite.
+
+    """
+    x = np.asarray(x_m, dtype=float)
+    y = np.asarray(y_m, dtype=float)
+    z = np.asarray(z_m, dtype=float)
+    if not (np.all(np.isfinite(x)) and np.all(np.isfinite(y)) and np.all(np.isfinite(z))):
+        raise InvalidInputError('ENU coordinates must be finite')
+    lat, lon, alt = pymap3d.enu2geodetic(x, y, z, origin.lat_deg, origin.lon_deg, origin.alt_m,
+                                         ell=_WGS84, deg=True)
+    return np.asarray(lat), np.asarray(lon), np.asarray(alt)
+
+
+def _check_geodetic(lat: np.ndarray, lon: np.ndarray, alt: np.ndarray) -> None:
+    if not (np.all(np.isfinite(lat)) and np.all(np.isfinite(lon)) and np.all(np.isfinite(alt))):
+        raise InvalidInputError('geodetic coordinates must be finite')
+    if np.any(np.abs(lat) > 90.0):
+        raise InvalidInputError('latitude must be in [-90, 90] deg')
+    if np.any(np.abs(lon) > 180.0):
+        raise InvalidInputError('longitude must be in [-180, 180] deg')

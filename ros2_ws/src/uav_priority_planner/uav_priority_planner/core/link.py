@@ -1,0 +1,153 @@
+"""
+THz link budget and the per-priority service distance d_max(w) (the paper's Section III-B).
+
+Received SNR at distance d:
+    SNR(d) = Pt * Gu * Gg / (FSPL(d) * A(d) * k T B F),
+with free-space loss FSPL(d) = (4 pi d f / c)^2 and molecular absorption A(d) = 10^(a d / 10)
+(a in dB/m). BER = Q(sqrt(2 SNR)) (the paper's eq. ber). The BER a user of priority w needs
+interpolates log-linearly from ``ber_lowest_priority`` (w -> 0) to ``ber_highest_priority``
+(w = 1): higher priority, lower BER, shorter d_max(w). d_max solves SNR(d) = SNR_req exactly,
+in closed form with the Lambert W function.
+"""
+
+from dataclasses import dataclass
+import math
+
+import numpy as np
+from scipy.special import erfc, lambertw, ndtri
+
+from .constants import BOLTZMANN_J_PER_K, SPEED_OF_LIGHT_MPS
+from .errors import InvalidInputError
+from .settings import check_fields, param
+
+
+@dataclass(frozen=True)
+class LinkBudget:
+    """
+    Parameters of the UAV-user THz link (defaults: the paper's Section V, and a 1 MHz alert channel).
+
+    The paper gives the carrier, the array gains and the transmit power but not the noise;
+    bandwidth and noise figure are ours, chosen so that at the paper's 260 m altitude every
+    priority has a non-empty service disk.
+    """
+
+    carrier_frequency_hz: float = param(140e9, 'carrier frequency [Hz]', 0.0, None, True)
+    tx_power_w: float = param(0.01, 'transmit power [W]', 0.0, None, True)
+    uav_antenna_gain_dbi: float = param(15.03, 'UAV 10x10 array gain [dBi]', -50.0, 80.0)
+    user_antenna_gain_dbi: float = param(7.03, 'user 5x5 array gain [dBi]', -50.0, 80.0)
+    bandwidth_hz: float = param(1e6, 'receiver noise bandwidth [Hz]', 0.0, None, True)
+    noise_figure_db: float = param(10.0, 'receiver noise figure [dB]', 0.0, 50.0)
+    noise_temperature_k: float = param(290.0, 'receiver noise temperature [K]', 0.0, None, True)
+    absorption_db_per_km: float = param(
+        0.9, 'molecular absorption at the carrier [dB/km] (ITU-R P.676 water vapour at '
+        '140 GHz and 7.5 g/m3)', 0.0, 1000.0)
+    ber_lowest_priority: float = param(1e-3, 'required BER as w -> 0', 0.0, 0.5, True)
+    ber_highest_priority: float = param(1e-6, 'required BER at w = 1', 0.0, 0.5, True)
+
+    def __post_init__(self) -> None:
+        check_fields(self)
+        if self.ber_highest_priority > self.ber_lowest_priority:
+            raise InvalidInputError(
+                'ber_highest_priority must be <= ber_lowest_priority (higher priority, lower BER)')
+
+    def noise_power_w(self) -> float:
+        """Return the receiver noise power k T B F [W]."""
+        return (BOLTZMANN_J_PER_K * self.noise_temperature_k * self.bandwidth_hz
+                * 10.0 ** (self.noise_figure_db / 10.0))
+
+
+def _check_w(w) -> np.ndarray:
+    arr = np.asarray(w, dtype=float)
+    if not np.all(np.isfinite(arr)) or np.any(arr <= 0.0) or np.any(arr > 1.0):
+        raise InvalidInputError(f'priority w must be finite and in (0, 1], got {w!r}')
+    return arr
+
+
+def required_ber(w, link: LinkBudget):
+    """
+    Return the BER that a user of priority ``w`` requires.
+
+    ln BER(w) = (1 - w) ln BER_lowest + w ln BER_highest. (The seed paper's eq. ber_wi swaps
+    the two thresholds' labels; its text and Section V say w = 1 gets the lower BER, which is
+    what this follows.)
+
+    Parameters
+    ----------
+    w
+        Priority in (0, 1], scalar or array.
+    link
+        Link parameters.
+
+    """
+    arr = _check_w(w)
+    return np.exp((1.0 - arr) * math.log(link.ber_lowest_priority)
+                  + arr * math.log(link.ber_highest_priority))
+
+
+def snr_at_distance(d_m, link: LinkBudget):
+    """
+    Return the linear SNR at UAV-user distance ``d_m`` [m] (> 0).
+
+    Parameters
+    ----------
+    d_m
+        Distance [m], scalar or array, > 0.
+    link
+        Link parameters.
+
+    """
+    d = np.asarray(d_m, dtype=float)
+    if np.any(~np.isfinite(d)) or np.any(d <= 0.0):
+        raise InvalidInputError('distance d_m must be finite and > 0')
+    gain_db = link.uav_antenna_gain_dbi + link.user_antenna_gain_dbi
+    fspl = (4.0 * math.pi * d * link.carrier_frequency_hz / SPEED_OF_LIGHT_MPS) ** 2
+    absorption = 10.0 ** (link.absorption_db_per_km * d / 1e4)
+    return link.tx_power_w * 10.0 ** (gain_db / 10.0) / (fspl * absorption * link.noise_power_w())
+
+
+def ber_at_distance(d_m, link: LinkBudget):
+    """Return BER = Q(sqrt(2 SNR(d))) at distance ``d_m`` [m]."""
+    return 0.5 * erfc(np.sqrt(snr_at_distance(d_m, link)))
+
+
+def d_max_m(w, link: LinkBudget):
+    """
+    Return the largest UAV-user distance at which a user of priority ``w`` still meets its BER.
+
+    Solves Q(sqrt(2 SNR(d))) = BER(w) exactly: SNR_req = Qinv(BER)^2 / 2, and
+    K / (d^2 e^(b d)) = SNR_req with b = a ln(10) / 10, K = Pt G / ((4 pi f / c)^2 N),
+    whose root is d = (2 / b) W(b sqrt(K / SNR_req) / 2) (d = sqrt(K / SNR_req) when b = 0).
+
+    Parameters
+    ----------
+    w
+        Priority in (0, 1], scalar or array; higher means a stricter BER.
+    link
+        Link parameters.
+
+    Returns
+    -------
+    float or ndarray
+        d_max [m], decreasing in w.
+
+    Raises
+    ------
+    InvalidInputError
+        If w is not finite or not in (0, 1].
+
+    """
+    ber = required_ber(w, link)
+    q_inv = -ndtri(ber)
+    snr_req = q_inv ** 2 / 2.0
+    gain_db = link.uav_antenna_gain_dbi + link.user_antenna_gain_dbi
+    k = (link.tx_power_w * 10.0 ** (gain_db / 10.0)
+         / ((4.0 * math.pi * link.carrier_frequency_hz / SPEED_OF_LIGHT_MPS) ** 2
+            * link.noise_power_w()))
+    d_free = np.sqrt(k / snr_req)
+    b = link.absorption_db_per_km / 1e3 * math.log(10.0) / 10.0
+    if b == 0.0:
+        d = d_free
+    else:
+        d = (2.0 / b) * np.real(lambertw(b * d_free / 2.0))
+    return float(d) if np.ndim(d) == 0 else d
+

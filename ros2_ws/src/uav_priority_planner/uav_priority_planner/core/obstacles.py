@@ -1,0 +1,255 @@
+"""
+Obstacle model: buildings (footprint prisms) and the oriented cuboids that cover them.
+
+All coordinates are in the map's local ENU frame, metres. A building is a vertical prism
+(footprint polygon, base height, top height). The planner works on oriented cuboids
+(centre, length, width, yaw, base, top); each building is covered by cuboids whose union
+contains its footprint, so the cuboid model never invents a line of sight.
+"""
+
+from dataclasses import dataclass, field
+import math
+from typing import Optional, Sequence
+
+import numpy as np
+import shapely
+
+from .errors import InvalidInputError
+from .frames import GeodeticOrigin
+
+#: Tallest obstacle accepted [m]; taller values are treated as data errors.
+MAX_OBSTACLE_HEIGHT_M = 1000.0
+
+
+@dataclass(frozen=True)
+class Building:
+    """
+    One building as a vertical prism.
+
+    Parameters
+    ----------
+    id
+        Id of the source feature, e.g. ``way/123``.
+    footprint
+        Footprint polygon in the map frame (ENU) [m].
+    base_m, top_m
+        Bottom and top heights [m], 0 <= base_m < top_m <= MAX_OBSTACLE_HEIGHT_M.
+    height_source
+        Where top_m came from: ``height``, ``levels`` or ``default``.
+
+    """
+
+    id: str
+    footprint: shapely.Polygon
+    base_m: float
+    top_m: float
+    height_source: str = 'height'
+
+    def __post_init__(self) -> None:
+        if not (math.isfinite(self.base_m) and math.isfinite(self.top_m)
+                and 0.0 <= self.base_m < self.top_m <= MAX_OBSTACLE_HEIGHT_M):
+            raise InvalidInputError(
+                f'building {self.id}: heights must satisfy 0 <= base < top <= '
+                f'{MAX_OBSTACLE_HEIGHT_M} m, got base {self.base_m}, top {self.top_m}')
+        if self.footprint.is_empty or self.footprint.area <= 0.0:
+            raise InvalidInputError(f'building {self.id}: empty footprint')
+
+
+@dataclass(frozen=True)
+class CuboidSet:
+    """
+    Oriented cuboids, as arrays of length n (the wire format's ``Cuboid``).
+
+    Parameters
+    ----------
+    center_xy_m : (n, 2) float
+        Centre of each footprint rectangle, ENU [m].
+    length_m, width_m : (n,) float
+        Extent along the cuboid's own x and y axes [m], > 0.
+    yaw_rad : (n,) float
+        Rotation of the cuboid's x axis from east, counter-clockwise [rad].
+    base_m, top_m : (n,) float
+        Bottom and top heights [m], base < top.
+    building_ids : tuple of str
+        Source building of each cuboid.
+
+    """
+
+    center_xy_m: np.ndarray
+    length_m: np.ndarray
+    width_m: np.ndarray
+    yaw_rad: np.ndarray
+    base_m: np.ndarray
+    top_m: np.ndarray
+    building_ids: tuple = field(default=())
+
+    def __post_init__(self) -> None:
+        center = np.asarray(self.center_xy_m, dtype=float).reshape(-1, 2)
+        n = center.shape[0]
+        arrays = {'center_xy_m': center}
+        for name in ('length_m', 'width_m', 'yaw_rad', 'base_m', 'top_m'):
+            arr = np.asarray(getattr(self, name), dtype=float).reshape(-1)
+            if arr.shape != (n,):
+                raise InvalidInputError(f'cuboids: {name} must have {n} entries, got {arr.size}')
+            arrays[name] = arr
+        for name, arr in arrays.items():
+            if not np.all(np.isfinite(arr)):
+                bad = int(np.flatnonzero(~np.isfinite(arr.reshape(n, -1)).any(axis=1))[0])
+                raise InvalidInputError(f'cuboid {bad}: {name} is not finite')
+            arr.setflags(write=False)
+            object.__setattr__(self, name, arr)
+        for name in ('length_m', 'width_m'):
+            bad = np.flatnonzero(arrays[name] <= 0.0)
+            if bad.size:
+                raise InvalidInputError(f'cuboid {bad[0]}: {name} must be > 0')
+        bad = np.flatnonzero(~((arrays['base_m'] >= 0.0) & (arrays['base_m'] < arrays['top_m'])
+                               & (arrays['top_m'] <= MAX_OBSTACLE_HEIGHT_M)))
+        if bad.size:
+            i = int(bad[0])
+            raise InvalidInputError(
+                f'cuboid {i}: heights must satisfy 0 <= base < top <= {MAX_OBSTACLE_HEIGHT_M} m,'
+                f' got base {arrays["base_m"][i]}, top {arrays["top_m"][i]}')
+        ids = tuple(str(s) for s in self.building_ids) if self.building_ids else tuple(
+            str(i) for i in range(n))
+        if len(ids) != n:
+            raise InvalidInputError(f'cuboids: building_ids must have {n} entries')
+        object.__setattr__(self, 'building_ids', ids)
+
+    def __len__(self) -> int:
+        return self.center_xy_m.shape[0]
+
+    @classmethod
+    def empty(cls) -> 'CuboidSet':
+        """Return a set with no cuboid."""
+        z = np.zeros(0)
+        return cls(np.zeros((0, 2)), z, z, z, z, z, ())
+
+    @classmethod
+    def from_buildings(cls, buildings: Sequence[Building]) -> 'CuboidSet':
+        """
+        Cover each building by one oriented cuboid: its footprint's minimum rotated rectangle.
+
+        The rectangle contains the footprint, so the cover is conservative.
+
+        Parameters
+        ----------
+        buildings
+            Buildings in the map frame.
+
+        Returns
+        -------
+        CuboidSet
+            One cuboid per building, in the same order.
+
+        """
+        n = len(buildings)
+        center = np.zeros((n, 2))
+        length = np.zeros(n)
+        width = np.zeros(n)
+        yaw = np.zeros(n)
+        for i, b in enumerate(buildings):
+            rect = shapely.minimum_rotated_rectangle(b.footprint)
+            ring = np.asarray(rect.exterior.coords)[:4]
+            e1 = ring[1] - ring[0]
+            e2 = ring[2] - ring[1]
+            center[i] = ring.mean(axis=0)
+            length[i] = max(np.hypot(*e1), 1e-3)
+            width[i] = max(np.hypot(*e2), 1e-3)
+            yaw[i] = math.atan2(e1[1], e1[0])
+        return cls(center, length, width, yaw,
+                   np.array([b.base_m for b in buildings], dtype=float),
+                   np.array([b.top_m for b in buildings], dtype=float),
+                   tuple(b.id for b in buildings))
+
+    def corners_xy(self) -> np.ndarray:
+        """
+        Return the footprint corners of every cuboid.
+
+        Returns
+        -------
+        (n, 4, 2) float
+            Corners in counter-clockwise order, ENU [m].
+
+        """
+        c, s = np.cos(self.yaw_rad), np.sin(self.yaw_rad)
+        hl, hw = self.length_m / 2.0, self.width_m / 2.0
+        local = np.array([[1.0, 1.0], [-1.0, 1.0], [-1.0, -1.0], [1.0, -1.0]])
+        lx = local[None, :, 0] * hl[:, None]
+        ly = local[None, :, 1] * hw[:, None]
+        x = self.center_xy_m[:, None, 0] + c[:, None] * lx - s[:, None] * ly
+        y = self.center_xy_m[:, None, 1] + s[:, None] * lx + c[:, None] * ly
+        return np.stack([x, y], axis=-1)
+
+    def footprints(self) -> np.ndarray:
+        """Return the footprint rectangles as an array of shapely polygons."""
+        return shapely.polygons(self.corners_xy())
+
+
+@dataclass(frozen=True)
+class ImportStats:
+    """
+    What an importer did with a map file.
+
+    Parameters
+    ----------
+    buildings
+        Buildings imported.
+    height_from_tag, height_from_levels, height_defaulted
+        How each imported building's height was found.
+    skipped
+        Features skipped, by reason (reason -> count).
+
+    """
+
+    buildings: int = 0
+    height_from_tag: int = 0
+    height_from_levels: int = 0
+    height_defaulted: int = 0
+    skipped: dict = field(default_factory=dict)
+
+
+@dataclass(frozen=True)
+class ObstacleMap:
+    """
+    A map: cuboid obstacles in a local ENU frame with its geodetic origin.
+
+    Parameters
+    ----------
+    origin
+        Geodetic origin of the map frame.
+    cuboids
+        The obstacles the planner uses.
+    source
+        Path or name of the map file.
+    buildings
+        The imported buildings (empty when the map came from cuboids only).
+    stats
+        Import statistics (None when the map came from cuboids only).
+
+    """
+
+    origin: GeodeticOrigin
+    cuboids: CuboidSet
+    source: str = ''
+    buildings: tuple = ()
+    stats: Optional[ImportStats] = None
+
+    def bounds_xy_m(self) -> tuple:
+        """Return (xmin, ymin, xmax, ymax) of all cuboid footprints [m]."""
+        if len(self.cuboids) == 0:
+            raise InvalidInputError(f'map {self.source!r} has no obstacle')
+        corners = self.cuboids.corners_xy().reshape(-1, 2)
+        return (float(corners[:, 0].min()), float(corners[:, 1].min()),
+                float(corners[:, 0].max()), float(corners[:, 1].max()))
+
+    def tallest_m(self) -> float:
+        """Return the top of the tallest obstacle [m] (0 for an empty map)."""
+        return float(self.cuboids.top_m.max()) if len(self.cuboids) else 0.0
+
+    def over_coverage_pct(self) -> float:
+        """Return how much larger the cuboids' footprint area is than the buildings' [%]."""
+        if not self.buildings:
+            return 0.0
+        exact = sum(b.footprint.area for b in self.buildings)
+        covered = float(np.sum(self.cuboids.length_m * self.cuboids.width_m))
+        return 100.0 * (covered - exact) / exact

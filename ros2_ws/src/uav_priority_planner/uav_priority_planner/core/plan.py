@@ -1,0 +1,179 @@
+"""
+The plan: the planner's output and the stable contract of the plan JSON file.
+
+Positions are in the map frame (ENU, metres); times in seconds from the moment the UAV
+leaves the station. ``Plan.to_json_dict`` / ``Plan.from_json_dict`` read and write the
+documented file format (README, "Plan file").
+"""
+
+from dataclasses import dataclass, field
+import json
+import math
+from typing import Optional
+
+import numpy as np
+
+from .errors import InvalidInputError
+from .frames import GeodeticOrigin
+from .link import LinkBudget
+from .settings import to_mapping
+
+#: Version of the plan file format.
+PLAN_FORMAT_VERSION = 1
+
+
+@dataclass(frozen=True)
+class Waypoint:
+    """A point of the flight path: position (ENU) [m], arrival time [s], users served there."""
+
+    x_m: float
+    y_m: float
+    z_m: float
+    t_s: float
+    serves: tuple = ()
+
+    def position(self) -> np.ndarray:
+        """Return the position as a (3,) array [m]."""
+        return np.array([self.x_m, self.y_m, self.z_m])
+
+
+@dataclass(frozen=True)
+class PlannedUser:
+    """
+    One user in a plan.
+
+    ``t_s`` and ``service_xyz_m`` are None when the user is not served; ``reason`` says why.
+    ``en_route`` is True when the user is served while the UAV passes through its service
+    area on the way between two stops (the paper's reinserted low-priority users).
+    """
+
+    id: str
+    w: float
+    position_m: tuple
+    d_max_m: float
+    served: bool
+    t_s: Optional[float] = None
+    service_xyz_m: Optional[tuple] = None
+    reason: Optional[str] = None
+    en_route: bool = False
+
+
+@dataclass(frozen=True)
+class Plan:
+    """A complete plan (see the module docstring)."""
+
+    origin: GeodeticOrigin
+    altitude_m: float
+    speed_mps: float
+    t_max_s: float
+    iw: float
+    station_m: tuple
+    link: LinkBudget
+    waypoints: tuple
+    users: tuple
+    objective: float
+    mission_time_s: float
+    feasible: bool
+    method: str = 'alg6'
+    seed: int = 0
+    stats: dict = field(default_factory=dict)
+
+    def served_users(self) -> list:
+        """Return the served users, in order of service time."""
+        return sorted((u for u in self.users if u.served), key=lambda u: u.t_s)
+
+    def to_json_dict(self) -> dict:
+        """Return the plan as the documented JSON structure."""
+        return {
+            'format_version': PLAN_FORMAT_VERSION,
+            'origin': self.origin.to_dict(),
+            'altitude_m': self.altitude_m,
+            'speed_mps': self.speed_mps,
+            't_max_s': self.t_max_s,
+            'iw': self.iw,
+            'station': dict(zip(('x_m', 'y_m', 'z_m'), map(float, self.station_m))),
+            'link': to_mapping(self.link),
+            'method': self.method,
+            'seed': self.seed,
+            'waypoints': [{'x_m': w.x_m, 'y_m': w.y_m, 'z_m': w.z_m, 't_s': w.t_s,
+                           'serves': list(w.serves)} for w in self.waypoints],
+            'users': [_user_to_json(u) for u in self.users],
+            'objective': self.objective,
+            'mission_time_s': self.mission_time_s,
+            'feasible': self.feasible,
+            'stats': self.stats,
+        }
+
+    @classmethod
+    def from_json_dict(cls, data: dict) -> 'Plan':
+        """
+        Read a plan from its JSON structure.
+
+        Raises
+        ------
+        InvalidInputError
+            If a required key is missing or malformed (the message names it).
+
+        """
+        try:
+            station = data['station']
+            return cls(
+                origin=GeodeticOrigin(**data['origin']),
+                altitude_m=float(data['altitude_m']),
+                speed_mps=float(data['speed_mps']),
+                t_max_s=float(data['t_max_s']),
+                iw=float(data['iw']),
+                station_m=(float(station['x_m']), float(station['y_m']), float(station['z_m'])),
+                link=LinkBudget(**data['link']),
+                waypoints=tuple(Waypoint(float(w['x_m']), float(w['y_m']), float(w['z_m']),
+                                         float(w['t_s']), tuple(w['serves']))
+                                for w in data['waypoints']),
+                users=tuple(_user_from_json(u) for u in data['users']),
+                objective=float(data['objective']),
+                mission_time_s=float(data['mission_time_s']),
+                feasible=bool(data['feasible']),
+                method=str(data.get('method', '')),
+                seed=int(data.get('seed', 0)),
+                stats=dict(data.get('stats', {})),
+            )
+        except KeyError as err:
+            raise InvalidInputError(f'plan: missing key {err}') from err
+        except (TypeError, ValueError) as err:
+            raise InvalidInputError(f'plan: malformed value: {err}') from err
+
+    def write_json(self, path) -> None:
+        """Write the plan JSON file (NaN-free; unset values are null)."""
+        with open(path, 'w', encoding='utf-8') as out:
+            json.dump(self.to_json_dict(), out, indent=2, allow_nan=False)
+            out.write('\n')
+
+    @classmethod
+    def read_json(cls, path) -> 'Plan':
+        """Read a plan JSON file."""
+        with open(path, encoding='utf-8') as src:
+            return cls.from_json_dict(json.load(src))
+
+
+def _user_to_json(u: PlannedUser) -> dict:
+    sx = u.service_xyz_m if u.service_xyz_m is not None else (None, None, None)
+    return {
+        'id': u.id, 'w': u.w,
+        'position': dict(zip(('x_m', 'y_m', 'z_m'), map(float, u.position_m))),
+        'd_max_m': u.d_max_m, 'served': u.served, 't_s': u.t_s,
+        'x_m': sx[0], 'y_m': sx[1], 'z_m': sx[2],
+        'en_route': u.en_route, 'reason': u.reason,
+    }
+
+
+def _user_from_json(d: dict) -> PlannedUser:
+    pos = d['position']
+    served = bool(d['served'])
+    service = (float(d['x_m']), float(d['y_m']), float(d['z_m'])) if served else None
+    t_s = float(d['t_s']) if served else None
+    if served and not math.isfinite(t_s):
+        raise InvalidInputError(f'plan: user {d["id"]}: served but t_s is not finite')
+    return PlannedUser(id=str(d['id']), w=float(d['w']),
+                       position_m=(float(pos['x_m']), float(pos['y_m']), float(pos['z_m'])),
+                       d_max_m=float(d['d_max_m']), served=served, t_s=t_s,
+                       service_xyz_m=service, reason=d.get('reason'),
+                       en_route=bool(d.get('en_route', False)))
