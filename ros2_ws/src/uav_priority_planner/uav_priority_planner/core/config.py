@@ -114,7 +114,7 @@ class Config:
     """Every parameter of the problem."""
 
     origin: OriginConfig = field(default_factory=OriginConfig)
-    map: MapOptions = field(default_factory=MapOptions)
+    buildings: MapOptions = field(default_factory=MapOptions)
     uav: UavConfig = field(default_factory=UavConfig)
     station: StationConfig = field(default_factory=StationConfig)
     link: LinkBudget = field(default_factory=LinkBudget)

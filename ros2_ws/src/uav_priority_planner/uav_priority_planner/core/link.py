@@ -24,7 +24,9 @@ from .settings import check_fields, param
 @dataclass(frozen=True)
 class LinkBudget:
     """
-    Parameters of the UAV-user THz link (defaults: the paper's Section V, and a 1 MHz alert channel).
+    Parameters of the UAV-user THz link.
+
+    Defaults: the paper's Section V, and a 1 MHz alert channel.
 
     The paper gives the carrier, the array gains and the transmit power but not the noise;
     bandwidth and noise figure are ours, chosen so that at the paper's 260 m altitude every
@@ -150,4 +152,3 @@ def d_max_m(w, link: LinkBudget):
     else:
         d = (2.0 / b) * np.real(lambertw(b * d_free / 2.0))
     return float(d) if np.ndim(d) == 0 else d
-

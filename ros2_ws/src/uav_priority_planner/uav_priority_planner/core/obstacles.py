@@ -28,7 +28,7 @@ class Building:
 
     Parameters
     ----------
-    id
+    building_id
         Id of the source feature, e.g. ``way/123``.
     footprint
         Footprint polygon in the map frame (ENU) [m].
@@ -39,7 +39,7 @@ class Building:
 
     """
 
-    id: str
+    building_id: str
     footprint: shapely.Polygon
     base_m: float
     top_m: float
@@ -49,10 +49,10 @@ class Building:
         if not (math.isfinite(self.base_m) and math.isfinite(self.top_m)
                 and 0.0 <= self.base_m < self.top_m <= MAX_OBSTACLE_HEIGHT_M):
             raise InvalidInputError(
-                f'building {self.id}: heights must satisfy 0 <= base < top <= '
+                f'building {self.building_id}: heights must satisfy 0 <= base < top <= '
                 f'{MAX_OBSTACLE_HEIGHT_M} m, got base {self.base_m}, top {self.top_m}')
         if self.footprint.is_empty or self.footprint.area <= 0.0:
-            raise InvalidInputError(f'building {self.id}: empty footprint')
+            raise InvalidInputError(f'building {self.building_id}: empty footprint')
 
 
 @dataclass(frozen=True)
@@ -159,7 +159,7 @@ class CuboidSet:
         return cls(center, length, width, yaw,
                    np.array([b.base_m for b in buildings], dtype=float),
                    np.array([b.top_m for b in buildings], dtype=float),
-                   tuple(b.id for b in buildings))
+                   tuple(b.building_id for b in buildings))
 
     def corners_xy(self) -> np.ndarray:
         """

@@ -47,7 +47,7 @@ class PlannedUser:
     area on the way between two stops (the paper's reinserted low-priority users).
     """
 
-    id: str
+    user_id: str
     w: float
     position_m: tuple
     d_max_m: float
@@ -157,7 +157,7 @@ class Plan:
 def _user_to_json(u: PlannedUser) -> dict:
     sx = u.service_xyz_m if u.service_xyz_m is not None else (None, None, None)
     return {
-        'id': u.id, 'w': u.w,
+        'id': u.user_id, 'w': u.w,
         'position': dict(zip(('x_m', 'y_m', 'z_m'), map(float, u.position_m))),
         'd_max_m': u.d_max_m, 'served': u.served, 't_s': u.t_s,
         'x_m': sx[0], 'y_m': sx[1], 'z_m': sx[2],
@@ -172,7 +172,7 @@ def _user_from_json(d: dict) -> PlannedUser:
     t_s = float(d['t_s']) if served else None
     if served and not math.isfinite(t_s):
         raise InvalidInputError(f'plan: user {d["id"]}: served but t_s is not finite')
-    return PlannedUser(id=str(d['id']), w=float(d['w']),
+    return PlannedUser(user_id=str(d['id']), w=float(d['w']),
                        position_m=(float(pos['x_m']), float(pos['y_m']), float(pos['z_m'])),
                        d_max_m=float(d['d_max_m']), served=served, t_s=t_s,
                        service_xyz_m=service, reason=d.get('reason'),
