@@ -1,0 +1,1 @@
+"""Line-of-sight geometry against cuboid obstacles."""

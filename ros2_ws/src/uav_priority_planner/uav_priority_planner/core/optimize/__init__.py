@@ -1,0 +1,1 @@
+"""Trajectory optimizers over users' service areas."""

@@ -1,0 +1,171 @@
+"""
+The paper's Algorithm 6 ("advanced heuristic"), with Algorithm 5 inside it.
+
+Each iteration: pick a random valid grid point of every user's service area (Alg. 5, eq.
+p1); exclude N'_p random users among the floor(N/2) lowest-priority ones, N'_p drawn
+uniformly from {0, ..., floor(N/2)}; find the order of the remaining users' points that
+minimizes sum w^I_w t exactly (:mod:`latency_dp`, the same optimum as the paper's MILP);
+fly that tour and check, exactly at samples along it, whether every excluded user is
+served on the way (its first valid sample gives its service time). Iterations where an
+excluded user is not reached are dropped, as in the paper. The best tour that respects
+T_max is kept (if none does, the best overall, reported infeasible).
+
+The UAV climbs vertically from the station to the flight altitude, flies the tour in that
+plane, and descends back; every time counts from leaving the station.
+"""
+
+from dataclasses import dataclass
+import math
+import time
+from typing import Callable, Optional
+
+import numpy as np
+
+from .en_route import first_service_point, sample_path
+from .latency_dp import min_weighted_latency_order, travel_times_s
+from ..config import PlannerSettings
+from ..geometry.los import LosIndex
+
+
+@dataclass(frozen=True)
+class Tour:
+    """
+    A solution: stops in flight order and every served user's time and position.
+
+    Attributes
+    ----------
+    path_m : (m, 3) float
+        Airborne polyline: station above, stops, station above [m].
+    stop_users : tuple of int
+        Area index served at each stop, in flight order.
+    service : dict
+        Area index -> (t_s, (x, y, z), en_route).
+    objective : float
+        sum w^I_w t_s over served users [s].
+    mission_time_s : float
+        Back on the station [s].
+
+    """
+
+    path_m: np.ndarray
+    stop_users: tuple
+    service: dict
+    objective: float
+    mission_time_s: float
+
+
+@dataclass(frozen=True)
+class Alg6Result:
+    """Outcome of a run: status, message, the best tour and what the run did."""
+
+    status: str
+    success: bool
+    message: str
+    tour: Optional[Tour]
+    feasible: bool
+    iterations: int
+    elapsed_s: float
+    time_to_best_s: float
+
+
+def solve_alg6(areas: list, station_m, altitude_m: float, speed_mps: float, t_max_s: float,
+               iw: float, los: LosIndex, params: PlannerSettings,
+               on_progress: Optional[Callable] = None) -> Alg6Result:
+    """
+    Run Algorithm 6 over non-empty service areas.
+
+    Parameters
+    ----------
+    areas
+        ServiceArea of each user to serve (all non-empty).
+    station_m : (3,) float
+        Charging station [m]; the UAV climbs from it to ``altitude_m``.
+    altitude_m
+        Flight altitude [m].
+    speed_mps
+        Constant speed [m/s].
+    t_max_s
+        Largest mission time [s].
+    iw
+        Priority exponent I_w.
+    los
+        Line-of-sight index (for the exact en-route checks).
+    params
+        Iterations, time limit, seed, en-route sampling step (``iw`` is the argument).
+    on_progress
+        Called as on_progress(iteration, iterations_total, best_objective, elapsed_s).
+
+    Returns
+    -------
+    Alg6Result
+        ``status`` is 'completed', 'time_limit' or 'no_solution'.
+
+    """
+    t0 = time.monotonic()
+    areas = list(areas)
+    n = len(areas)
+    station = np.asarray(station_m, dtype=float)
+    above = np.array([station[0], station[1], altitude_m])
+    climb_s = (altitude_m - station[2]) / speed_mps
+    weights = np.array([a.user.w for a in areas]) ** iw
+    points = [a.points_xyz_m for a in areas]
+    # The floor(N/2) lowest-priority users may be excluded (ties broken by id).
+    by_priority = sorted(range(n), key=lambda i: (areas[i].user.w, areas[i].user.user_id))
+    low_pool = np.array(by_priority[:n // 2], dtype=int)
+    rng = np.random.default_rng(params.seed)
+    best: Optional[Tour] = None
+    best_key = (True, math.inf)
+    time_to_best = 0.0
+    status = 'completed'
+    done = 0
+    for it in range(params.iterations):
+        if time.monotonic() - t0 > params.time_limit_s:
+            status = 'time_limit'
+            break
+        chosen = np.array([p[rng.integers(len(p))] for p in points]).reshape(n, 3)
+        n_ex = int(rng.integers(0, n // 2 + 1))
+        excluded = rng.choice(low_pool, size=n_ex, replace=False) if n_ex else np.zeros(0, int)
+        kept = np.setdiff1d(np.arange(n), excluded)
+        times = travel_times_s(above, chosen[kept], speed_mps)
+        order, _ = min_weighted_latency_order(times, weights[kept])
+        stops = kept[order]
+        tour = _evaluate(areas, chosen, stops, excluded, above, climb_s, weights, speed_mps, los,
+                         params.en_route_spacing_m)
+        done = it + 1
+        if tour is not None:
+            key = (tour.mission_time_s > t_max_s, tour.objective)
+            if key < best_key:
+                best, best_key = tour, key
+                time_to_best = time.monotonic() - t0
+        if on_progress is not None:
+            on_progress(done, params.iterations, best.objective if best else math.nan,
+                        time.monotonic() - t0)
+    elapsed = time.monotonic() - t0
+    if best is None:
+        return Alg6Result('no_solution', False,
+                          'no iteration reached every excluded user', None, False, done, elapsed,
+                          0.0)
+    feasible = best.mission_time_s <= t_max_s
+    message = (f'{done} iterations, best objective {best.objective:.1f} s' if feasible else
+               f'best mission time {best.mission_time_s:.1f} s exceeds t_max {t_max_s:.1f} s')
+    return Alg6Result(status, True, message, best, feasible, done, elapsed, time_to_best)
+
+
+def _evaluate(areas, chosen, stops, excluded, above, climb_s, weights, speed_mps, los,
+              spacing_m) -> Optional[Tour]:
+    """Fly the tour through ``stops``; return None if an excluded user is never served."""
+    path = np.vstack([above[None, :], chosen[stops], above[None, :]])
+    legs = np.linalg.norm(np.diff(path, axis=0), axis=1)
+    arrival = climb_s + np.concatenate([[0.0], np.cumsum(legs)]) / speed_mps
+    service = {int(k): (float(arrival[i + 1]), tuple(map(float, chosen[k])), False)
+               for i, k in enumerate(stops)}
+    if len(excluded):
+        samples, arc = sample_path(path, spacing_m)
+        for k in excluded:
+            hit = first_service_point(samples, arc, areas[k].user, areas[k].d_max_m, los)
+            if hit is None:
+                return None
+            service[int(k)] = (climb_s + hit[0] / speed_mps, tuple(map(float, hit[1])), True)
+    objective = float(sum(weights[k] * t for k, (t, _, _) in service.items()))
+    mission_time = float(arrival[-1] + climb_s)
+    return Tour(path, tuple(int(k) for k in stops), service, objective, mission_time)

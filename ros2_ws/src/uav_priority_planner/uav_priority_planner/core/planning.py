@@ -1,0 +1,204 @@
+"""
+The main job without ROS: obstacle map + users + config -> service areas -> plan.
+
+Used by the ``uav-planner plan`` command and by the planner node, so both give the same
+plan for the same inputs and seed.
+"""
+
+import dataclasses
+from dataclasses import dataclass
+import math
+import time
+from typing import Callable, Optional, Sequence
+
+import numpy as np
+import shapely
+
+from .config import Config
+from .errors import InvalidInputError
+from .frames import geodetic_to_enu
+from .geometry.los import LosIndex
+from .obstacles import ObstacleMap
+from .optimize.alg6 import solve_alg6
+from .plan import Plan, PlannedUser, Waypoint
+from .service_area import GroundUser, service_area_grid
+
+
+@dataclass(frozen=True)
+class PlanResult:
+    """Outcome of :func:`plan_mission`: status, message, the plan and the service areas."""
+
+    status: str
+    success: bool
+    message: str
+    plan: Optional[Plan]
+    areas: tuple = ()
+
+
+def resolve_altitude(config: Config, obstacle_map: ObstacleMap) -> float:
+    """Return the flight altitude [m]: the configured one, else tallest obstacle + margin."""
+    if config.uav.altitude_m is not None:
+        return float(config.uav.altitude_m)
+    return obstacle_map.tallest_m() + config.uav.altitude_margin_m
+
+
+def resolve_station(config: Config, obstacle_map: ObstacleMap) -> np.ndarray:
+    """
+    Return the station position (3,) in the map frame [m].
+
+    x/y come from the config (lat/lon converted with the map origin, or x/y directly);
+    without either, the station is the map origin. z is the configured one, else the top
+    of the highest obstacle under the station (it stands on that roof), else 0.
+    """
+    st = config.station
+    if st.lat_deg is not None:
+        x, y, _ = geodetic_to_enu(st.lat_deg, st.lon_deg, obstacle_map.origin.alt_m,
+                                  obstacle_map.origin)
+        x, y = float(x), float(y)
+    elif st.x_m is not None:
+        x, y = float(st.x_m), float(st.y_m)
+    else:
+        x, y = 0.0, 0.0
+    if st.z_m is not None:
+        z = float(st.z_m)
+    else:
+        z = roof_height_m(obstacle_map, x, y)
+    return np.array([x, y, z])
+
+
+def roof_height_m(obstacle_map: ObstacleMap, x_m: float, y_m: float) -> float:
+    """Return the top of the highest obstacle whose footprint contains (x, y), else 0 [m]."""
+    cub = obstacle_map.cuboids
+    if len(cub) == 0:
+        return 0.0
+    inside = shapely.contains_xy(cub.footprints(), x_m, y_m)
+    return float(cub.top_m[inside].max()) if inside.any() else 0.0
+
+
+def check_users(users: Sequence[GroundUser]) -> None:
+    """Raise InvalidInputError if two users share an id."""
+    seen = set()
+    for u in users:
+        if u.user_id in seen:
+            raise InvalidInputError(f'duplicate user id {u.user_id!r}')
+        seen.add(u.user_id)
+
+
+def plan_mission(obstacle_map: ObstacleMap, users: Sequence[GroundUser], config: Config,
+                 on_progress: Optional[Callable] = None) -> PlanResult:
+    """
+    Compute every user's service area (Alg. 3) and plan the tour (Alg. 6).
+
+    Parameters
+    ----------
+    obstacle_map
+        Obstacles and origin.
+    users
+        Users in the map frame.
+    config
+        Every parameter of the problem.
+    on_progress
+        Called as on_progress(stage, iteration, total, best_objective, elapsed_s), stage
+        'service_areas' then 'optimizing'.
+
+    Returns
+    -------
+    PlanResult
+        ``status``: 'completed', 'time_limit', 'infeasible', 'no_users', 'no_service_area'
+        or 'no_solution'; ``plan`` is set whenever a tour was found.
+
+    Raises
+    ------
+    InvalidInputError
+        On duplicate user ids or a station at or above the flight altitude.
+
+    """
+    t0 = time.monotonic()
+    check_users(users)
+    if not users:
+        return PlanResult('no_users', False, 'no users to serve', None)
+    altitude = resolve_altitude(config, obstacle_map)
+    station = resolve_station(config, obstacle_map)
+    if station[2] >= altitude:
+        raise InvalidInputError(f'station height {station[2]:.1f} m is not below the flight '
+                                f'altitude {altitude:.1f} m')
+    los = LosIndex(obstacle_map.cuboids)
+    areas = []
+    for i, user in enumerate(users):
+        areas.append(service_area_grid(user, config.link, altitude,
+                                       config.service_area.grid_spacing_m, los))
+        if on_progress is not None:
+            on_progress('service_areas', i + 1, len(users), math.nan, time.monotonic() - t0)
+    servable = [a for a in areas if not a.empty]
+    if not servable:
+        return PlanResult('no_service_area', False, 'no user has a service area', None,
+                          tuple(areas))
+
+    def progress(it, total, best, _elapsed):
+        if on_progress is not None:
+            on_progress('optimizing', it, total, best, time.monotonic() - t0)
+
+    result = solve_alg6(servable, station, altitude, config.uav.speed_mps, config.uav.t_max_s,
+                        config.planner.iw, los, config.planner, progress)
+    if result.tour is None:
+        return PlanResult('no_solution', False, result.message, None, tuple(areas))
+    plan = _build_plan(obstacle_map, areas, servable, result, station, altitude, config)
+    unserved = [u for u in plan.users if not u.served]
+    status = result.status if plan.feasible else 'infeasible'
+    message = result.message
+    if unserved:
+        message += f'; {len(unserved)} user(s) not served: ' + ', '.join(
+            f'{u.user_id} ({u.reason})' for u in unserved)
+    plan = _with_stats(plan, result, time.monotonic() - t0)
+    return PlanResult(status, True, message, plan, tuple(areas))
+
+
+def _with_stats(plan: Plan, result, total_s: float) -> Plan:
+    stats = {'iterations': result.iterations, 'optimizer_s': result.elapsed_s,
+             'time_to_best_s': result.time_to_best_s, 'total_s': total_s,
+             'optimizer_status': result.status}
+    return dataclasses.replace(plan, stats=stats)
+
+
+def _build_plan(obstacle_map, areas, servable, result, station, altitude, config) -> Plan:
+    tour = result.tour
+    speed = config.uav.speed_mps
+    climb_s = (altitude - station[2]) / speed
+    index_of = {id(a): i for i, a in enumerate(servable)}
+    # Every service event as a waypoint: stops, and en-route points (on a leg, so they do
+    # not change the path), merged by time.
+    events = sorted(((t, xyz, servable[k].user.user_id) for k, (t, xyz, _) in
+                     tour.service.items()), key=lambda e: (e[0], e[2]))
+    waypoints = [Waypoint(*map(float, station), 0.0, ()),
+                 Waypoint(float(station[0]), float(station[1]), altitude, climb_s, ())]
+    for t, xyz, uid in events:
+        last = waypoints[-1]
+        if abs(last.t_s - t) <= 1e-9 and np.allclose(last.position(), xyz, atol=1e-9):
+            waypoints[-1] = Waypoint(last.x_m, last.y_m, last.z_m, last.t_s,
+                                     last.serves + (uid,))
+        else:
+            waypoints.append(Waypoint(*xyz, t, (uid,)))
+    back = tour.mission_time_s - climb_s
+    waypoints.append(Waypoint(float(station[0]), float(station[1]), altitude, back, ()))
+    waypoints.append(Waypoint(*map(float, station), tour.mission_time_s, ()))
+    users = []
+    for a in areas:
+        u = a.user
+        k = index_of.get(id(a))
+        served = k is not None and k in tour.service
+        if served:
+            t, xyz, en_route = tour.service[k]
+            users.append(PlannedUser(u.user_id, u.w, (u.x_m, u.y_m, u.z_m), a.d_max_m, True,
+                                     t, xyz, None, en_route))
+        else:
+            users.append(PlannedUser(u.user_id, u.w, (u.x_m, u.y_m, u.z_m), a.d_max_m, False,
+                                     None, None, a.reason or 'not reached'))
+    # Users without a service area cannot be served by any plan: they are reported with
+    # their reason and do not make the plan infeasible.
+    feasible = result.feasible and len(tour.service) == len(servable)
+    return Plan(origin=obstacle_map.origin, altitude_m=float(altitude), speed_mps=speed,
+                t_max_s=config.uav.t_max_s, iw=config.planner.iw,
+                station_m=tuple(map(float, station)), link=config.link,
+                waypoints=tuple(waypoints), users=tuple(users), objective=tour.objective,
+                mission_time_s=tour.mission_time_s, feasible=feasible,
+                method=config.planner.method, seed=config.planner.seed)
