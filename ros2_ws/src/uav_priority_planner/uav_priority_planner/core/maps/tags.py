@@ -1,0 +1,210 @@
+"""
+OSM-style building tags -> heights, shared by every map importer.
+
+The keys are OpenStreetMap's: ``height`` and ``min_height`` (lengths, metres unless a unit
+says otherwise), ``building:levels`` and ``building:min_level`` (storey counts). A building's
+top is its ``height``, else ``building:levels`` x the storey height, else its base + the
+default height; its base is ``min_height``, else ``building:min_level`` x the storey height,
+else 0. A value that does not parse falls back to the next rule.
+"""
+
+from dataclasses import dataclass
+import logging
+import math
+from numbers import Real
+import re
+from typing import Mapping, Optional
+
+import shapely
+
+from ..config import MapOptions
+from ..obstacles import MAX_OBSTACLE_HEIGHT_M
+
+LOGGER = logging.getLogger('uav_priority_planner.maps')
+
+#: Feet -> metres.
+FOOT_M = 0.3048
+
+#: The tags an importer needs to keep.
+BUILDING_KEYS = ('building', 'height', 'min_height', 'building:levels', 'building:min_level')
+
+_NUM = r'[+-]?(?:\d+(?:\.\d*)?|\.\d+)'
+_METRES = re.compile(rf'^\s*({_NUM})\s*(?:m|metres?|meters?)?\s*$', re.IGNORECASE)
+_FEET = re.compile(
+    rf'^\s*({_NUM})\s*(?:\'|ft|feet|foot)\s*(?:({_NUM})\s*(?:"|in|inch|inches)?)?\s*$',
+    re.IGNORECASE)
+_PLAIN = re.compile(rf'^\s*({_NUM})\s*$')
+
+
+@dataclass(frozen=True)
+class SourceFeature:
+    """
+    One building as read from a map file, before projection.
+
+    Parameters
+    ----------
+    feature_id
+        Id of the source feature, e.g. ``way/123`` or ``relation/45``.
+    geometry
+        Footprint in geographic coordinates (x = lon, y = lat) [deg]: Polygon or MultiPolygon.
+    tags
+        The feature's tags (at least the :data:`BUILDING_KEYS` it has).
+    split_parts
+        Whether every polygon part gets a ``#i`` id suffix even when there is one.
+
+    """
+
+    feature_id: str
+    geometry: shapely.Geometry
+    tags: Mapping
+    split_parts: bool = False
+
+
+@dataclass(frozen=True)
+class Heights:
+    """
+    Base and top of a building and where the top came from.
+
+    Parameters
+    ----------
+    base_m, top_m
+        Bottom and top heights above the ground [m].
+    source
+        ``height`` (the tag), ``levels`` (``building:levels``) or ``default``.
+
+    """
+
+    base_m: float
+    top_m: float
+    source: str
+
+    @property
+    def is_valid(self) -> bool:
+        """Whether 0 <= base < top <= MAX_OBSTACLE_HEIGHT_M, all finite."""
+        return (math.isfinite(self.base_m) and math.isfinite(self.top_m)
+                and 0.0 <= self.base_m < self.top_m <= MAX_OBSTACLE_HEIGHT_M)
+
+
+def parse_length_m(value) -> Optional[float]:
+    """
+    Parse an OSM length such as ``height``.
+
+    Accepted: a number (metres), ``"25"``, ``"25 m"``, ``"25.5m"``, ``"82'"``, ``"82 ft"``,
+    ``12'6"`` (feet and inches). The sign is kept, so the caller can reject negatives.
+
+    Parameters
+    ----------
+    value
+        Tag value: a string or a number.
+
+    Returns
+    -------
+    float or None
+        The length [m], or None if the value does not parse.
+
+    """
+    if isinstance(value, bool):
+        return None
+    if isinstance(value, Real):
+        return float(value)
+    if not isinstance(value, str):
+        return None
+    match = _METRES.match(value)
+    if match:
+        return float(match.group(1))
+    match = _FEET.match(value)
+    if match:
+        feet = float(match.group(1))
+        inches = float(match.group(2)) if match.group(2) else 0.0
+        return (feet + math.copysign(inches, feet) / 12.0) * FOOT_M
+    return None
+
+
+def parse_number(value) -> Optional[float]:
+    """
+    Parse a plain number such as ``building:levels`` (``"5"``, ``"5.5"`` or 5).
+
+    Parameters
+    ----------
+    value
+        Tag value: a string or a number.
+
+    Returns
+    -------
+    float or None
+        The number, or None if the value does not parse.
+
+    """
+    if isinstance(value, bool):
+        return None
+    if isinstance(value, Real):
+        return float(value)
+    if isinstance(value, str):
+        match = _PLAIN.match(value)
+        if match:
+            return float(match.group(1))
+    return None
+
+
+def is_building(tags: Mapping) -> bool:
+    """Return whether ``building`` is set to anything but ``no``."""
+    value = tags.get('building')
+    return value is not None and value != 'no'
+
+
+def building_heights(tags: Mapping, options: MapOptions, feature_id: str = '') -> Heights:
+    """
+    Find a building's base and top from its tags.
+
+    The top is ``height``, else ``building:levels`` x ``options.level_height_m``, else
+    base + ``options.default_height_m`` (a building of unknown height is given the default
+    height above its base, so a part tagged only ``min_height`` keeps a positive height).
+    The base is ``min_height``, else ``building:min_level`` x ``options.level_height_m``,
+    else 0. The result is not validated: check :attr:`Heights.is_valid`.
+
+    Parameters
+    ----------
+    tags
+        The feature's tags.
+    options
+        Storey and default heights.
+    feature_id
+        Used in log messages only.
+
+    Returns
+    -------
+    Heights
+        Base, top [m] and the source of the top.
+
+    """
+    base = _length_tag(tags, 'min_height', feature_id)
+    if base is None:
+        levels = _number_tag(tags, 'building:min_level', feature_id)
+        base = levels * options.level_height_m if levels is not None else 0.0
+    top = _length_tag(tags, 'height', feature_id)
+    if top is not None:
+        return Heights(base, top, 'height')
+    levels = _number_tag(tags, 'building:levels', feature_id)
+    if levels is not None:
+        return Heights(base, levels * options.level_height_m, 'levels')
+    return Heights(base, base + options.default_height_m, 'default')
+
+
+def _length_tag(tags: Mapping, key: str, feature_id: str) -> Optional[float]:
+    value = tags.get(key)
+    if value is None:
+        return None
+    parsed = parse_length_m(value)
+    if parsed is None:
+        LOGGER.debug('%s: %s=%r does not parse, ignored', feature_id, key, value)
+    return parsed
+
+
+def _number_tag(tags: Mapping, key: str, feature_id: str) -> Optional[float]:
+    value = tags.get(key)
+    if value is None:
+        return None
+    parsed = parse_number(value)
+    if parsed is None:
+        LOGGER.debug('%s: %s=%r does not parse, ignored', feature_id, key, value)
+    return parsed
