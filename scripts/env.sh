@@ -11,6 +11,8 @@ else
   export CMAKE_PREFIX_PATH="$_uav_root/.venv${CMAKE_PREFIX_PATH:+:$CMAKE_PREFIX_PATH}"
   # shellcheck disable=SC1091
   . "$_uav_root/ros2_ws/install/setup.bash"
+  # The package's executables (uav-planner, bringup, the nodes) live where `ros2 run` looks.
+  export PATH="$_uav_root/ros2_ws/install/uav_priority_planner/lib/uav_priority_planner:$PATH"
   export ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST
 fi
 unset _uav_root

@@ -13,5 +13,7 @@ bool served
 float64 t_s
 # UAV position when it starts serving this user (map frame, ENU) [m]; NaN when not served.
 geometry_msgs/Point service_position
+# True when the user is served on the way between two stops (not at a stop of its own).
+bool en_route
 # Why the user is not served; empty when served.
 string reason

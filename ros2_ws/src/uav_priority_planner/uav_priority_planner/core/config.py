@@ -12,7 +12,7 @@ import yaml
 
 from .errors import ConfigError
 from .link import LinkBudget
-from .settings import check_fields, from_mapping, param, unflatten
+from .settings import check_fields, flatten, from_mapping, param, unflatten
 
 #: Names of the optimization methods the planner knows.
 METHODS = ('alg6',)
@@ -172,3 +172,19 @@ def _merge(dst: dict, src: dict) -> None:
             _merge(dst[k], v)
         else:
             dst[k] = v
+
+
+def default_config_yaml() -> str:
+    """Return the defaults as a commented YAML document (config/default.yaml is this text)."""
+    lines = ['# uav-priority-planner configuration: every parameter of the problem, with its',
+             '# default. null means "derived" (see the comment). Units are SI; positions are',
+             '# in the map frame (ENU, metres) unless named lat/lon.']
+    section = None
+    for key, (value, f) in flatten(Config()).items():
+        head, name = key.split('.', 1)
+        if head != section:
+            section = head
+            lines.append(f'{head}:')
+        text = 'null' if value is None else yaml.safe_dump(value).splitlines()[0]
+        lines.append(f'  {name}: {text}  # {f.metadata.get("doc", "")}')
+    return '\n'.join(lines) + '\n'

@@ -177,3 +177,21 @@ def _user_from_json(d: dict) -> PlannedUser:
                        d_max_m=float(d['d_max_m']), served=served, t_s=t_s,
                        service_xyz_m=service, reason=d.get('reason'),
                        en_route=bool(d.get('en_route', False)))
+
+
+def plan_summary(plan: Plan) -> str:
+    """Return a short human-readable summary: users served, order, mission time, objective."""
+    served = plan.served_users()
+    lines = [f'users served: {len(served)}/{len(plan.users)}']
+    for u in plan.users:
+        if not u.served:
+            lines.append(f'  not served: {u.user_id} (w={u.w:.2f}): {u.reason}')
+    lines.append('order: ' + ' -> '.join(
+        f'{u.user_id}{"*" if u.en_route else ""}@{u.t_s:.0f}s' for u in served)
+        + ('   (* = served en route)' if any(u.en_route for u in served) else ''))
+    lines.append(f'mission time: {plan.mission_time_s:.1f} s (t_max {plan.t_max_s:.0f} s), '
+                 f'objective sum(w^{plan.iw:g} t): {plan.objective:.1f} s, '
+                 f'feasible: {"yes" if plan.feasible else "no"}')
+    lines.append(f'altitude {plan.altitude_m:.1f} m, speed {plan.speed_mps:g} m/s, '
+                 f'{len(plan.waypoints)} waypoints, method {plan.method}, seed {plan.seed}')
+    return '\n'.join(lines)

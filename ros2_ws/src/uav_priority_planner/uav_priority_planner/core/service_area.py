@@ -193,4 +193,3 @@ def service_area_grid(user: GroundUser, link: LinkBudget, altitude_m: float, spa
     mask = valid_service_points(pts, user, d_max, los).reshape(shape)
     reason = None if mask.any() else 'no grid point at the flight altitude has line of sight'
     return ServiceArea(user, d_max, altitude_m, lo, spacing_m, mask, reason)
-

@@ -172,7 +172,8 @@ def _as_segments(a_m, b_m):
     b = np.asarray(b_m, dtype=float)
     a, b = np.broadcast_arrays(np.atleast_2d(a), np.atleast_2d(b))
     if a.ndim != 2 or a.shape[1] != 3:
-        raise InvalidInputError(f'segment endpoints must be (n, 3) arrays in metres, got {a.shape}')
+        raise InvalidInputError(
+            f'segment endpoints must be (n, 3) arrays in metres, got {a.shape}')
     if not (np.all(np.isfinite(a)) and np.all(np.isfinite(b))):
         raise InvalidInputError('segment endpoints must be finite')
     return a, b

@@ -1,0 +1,41 @@
+# uav-priority-planner configuration: every parameter of the problem, with its
+# default. null means "derived" (see the comment). Units are SI; positions are
+# in the map frame (ENU, metres) unless named lat/lon.
+origin:
+  lat_deg: null  # origin latitude [deg]
+  lon_deg: null  # origin longitude [deg]
+  alt_m: 0.0  # origin ellipsoidal height [m]
+buildings:
+  level_height_m: 3.0  # height of one building:levels storey [m]
+  default_height_m: 12.0  # height of a building with neither height nor building:levels [m]
+uav:
+  altitude_m: null  # flight altitude in the map frame [m]; null: tallest obstacle + altitude_margin_m
+  altitude_margin_m: 10.0  # margin over the tallest obstacle [m]
+  speed_mps: 5.0  # constant flight speed [m/s]
+  t_max_s: 2100.0  # flight time of a full battery, E_max / P_UAV [s]
+station:
+  lat_deg: null  # station latitude [deg]
+  lon_deg: null  # station longitude [deg]
+  x_m: null  # station east coordinate in the map frame [m]
+  y_m: null  # station north coordinate in the map frame [m]
+  z_m: null  # station height [m]; null: roof under it, else 0
+link:
+  carrier_frequency_hz: 140000000000.0  # carrier frequency [Hz]
+  tx_power_w: 0.01  # transmit power [W]
+  uav_antenna_gain_dbi: 15.03  # UAV 10x10 array gain [dBi]
+  user_antenna_gain_dbi: 7.03  # user 5x5 array gain [dBi]
+  bandwidth_hz: 1000000.0  # receiver noise bandwidth [Hz]
+  noise_figure_db: 10.0  # receiver noise figure [dB]
+  noise_temperature_k: 290.0  # receiver noise temperature [K]
+  absorption_db_per_km: 0.9  # molecular absorption at the carrier [dB/km] (ITU-R P.676 water vapour at 140 GHz and 7.5 g/m3)
+  ber_lowest_priority: 0.001  # required BER as w -> 0
+  ber_highest_priority: 1.0e-06  # required BER at w = 1
+service_area:
+  grid_spacing_m: 5.0  # service-area grid spacing at the flight altitude [m]
+planner:
+  method: alg6  # optimization method
+  iw: 2.0  # priority exponent I_w of the objective sum(w^I_w t) [-]
+  iterations: 200  # Algorithm 6 iterations I [-]
+  time_limit_s: 60.0  # bound on the optimization [s]
+  seed: 0  # random seed [-]
+  en_route_spacing_m: 2.0  # sampling step along the path when looking for en-route service [m]

@@ -1,0 +1,232 @@
+"""Plan -> MAVLink mission items: hand-computed items, MAVLink values, validation."""
+
+import json
+import math
+import struct
+
+from hypothesis import given, settings, strategies as st
+from pymavlink import mavutil
+import pytest
+from uav_priority_planner.core import mission
+from uav_priority_planner.core.errors import InvalidInputError
+from uav_priority_planner.core.frames import enu_to_geodetic, geodetic_to_enu, GeodeticOrigin
+from uav_priority_planner.core.link import LinkBudget
+from uav_priority_planner.core.mission import (
+    items_from_dicts, items_to_dicts, mission_items_from_plan, MissionItem)
+from uav_priority_planner.core.plan import Plan, PlannedUser, Waypoint
+
+# WGS84 defining constants, for an independent small-offset check of the coordinates.
+A_M = 6378137.0
+F = 1.0 / 298.257223563
+E2 = F * (2.0 - F)
+
+ORIGIN = GeodeticOrigin(47.0, 8.0, 500.0)
+STATION = (0.0, 0.0, 2.5)
+
+
+def make_plan(waypoints, station=STATION, speed_mps=12.5, origin=ORIGIN) -> Plan:
+    user = PlannedUser(user_id='u1', w=0.8, position_m=(100.0, 0.0, 0.0), d_max_m=80.0,
+                       served=True, t_s=13.0, service_xyz_m=(100.0, 0.0, 52.5))
+    return Plan(origin=origin, altitude_m=50.0, speed_mps=speed_mps, t_max_s=600.0, iw=0.5,
+                station_m=station, link=LinkBudget(), waypoints=tuple(waypoints),
+                users=(user,), objective=0.8, mission_time_s=60.0, feasible=True)
+
+
+def tiny_plan(**kwargs) -> Plan:
+    return make_plan([Waypoint(0.0, 0.0, 2.5, 0.0),
+                      Waypoint(0.0, 0.0, 52.5, 5.0),
+                      Waypoint(100.0, 0.0, 52.5, 13.0, ('u1',)),
+                      Waypoint(100.0, 200.0, 62.5, 30.0),
+                      Waypoint(0.0, 0.0, 2.5, 60.0)], **kwargs)
+
+
+def small_offset_deg(x_m: float, y_m: float, lat0_deg: float, h_m: float) -> tuple:
+    """Return (dlat, dlon) [deg] of a small ENU offset at height h, from WGS84's M and N."""
+    s = math.sin(math.radians(lat0_deg))
+    m_radius = A_M * (1.0 - E2) / (1.0 - E2 * s * s) ** 1.5 + h_m
+    n_radius = A_M / math.sqrt(1.0 - E2 * s * s) + h_m
+    return (math.degrees(y_m / m_radius),
+            math.degrees(x_m / (n_radius * math.cos(math.radians(lat0_deg)))))
+
+
+def same(a: float, b: float) -> bool:
+    return (math.isnan(a) and math.isnan(b)) or a == b
+
+
+def test_constants_are_mavlink_values():
+    m = mavutil.mavlink
+    assert mission.MAV_FRAME_GLOBAL_INT == m.MAV_FRAME_GLOBAL_INT == 5
+    assert mission.MAV_FRAME_GLOBAL_RELATIVE_ALT_INT == m.MAV_FRAME_GLOBAL_RELATIVE_ALT_INT == 6
+    assert mission.MAV_CMD_NAV_WAYPOINT == m.MAV_CMD_NAV_WAYPOINT == 16
+    assert mission.MAV_CMD_NAV_LAND == m.MAV_CMD_NAV_LAND == 21
+    assert mission.MAV_CMD_NAV_TAKEOFF == m.MAV_CMD_NAV_TAKEOFF == 22
+    assert mission.MAV_CMD_DO_CHANGE_SPEED == m.MAV_CMD_DO_CHANGE_SPEED == 178
+    assert mission.SPEED_TYPE_GROUNDSPEED == m.SPEED_TYPE_GROUNDSPEED
+    assert mission.MAV_MISSION_TYPE_MISSION == m.MAV_MISSION_TYPE_MISSION
+
+
+def test_tiny_plan_hand_computed():
+    items = mission_items_from_plan(tiny_plan(), acceptance_radius_m=3.0)
+    nan = math.nan
+    lat0, lon0 = 470000000, 80000000  # the station is the origin: exactly 47 N, 8 E
+    # Heights above the ellipsoid: origin 500 m, waypoints 52.5 and 62.5 m above it.
+    _, dlon_100 = small_offset_deg(100.0, 0.0, 47.0, 552.5)
+    dlat_200, dlon_100_62 = small_offset_deg(100.0, 200.0, 47.0, 562.5)
+    # (command, current, param1..4, x, y, z); frame 6 and autocontinue 1 throughout.
+    expected = [
+        (22, 1, 0.0, 0.0, 0.0, nan, lat0, lon0, 50.0),
+        (178, 0, 1.0, 12.5, -1.0, 0.0, 0, 0, 0.0),
+        (16, 0, 0.0, 3.0, 0.0, nan, lat0, lon0, 50.0),
+        (16, 0, 0.0, 3.0, 0.0, nan, lat0, lon0 + dlon_100 * 1e7, 50.0),
+        (16, 0, 0.0, 3.0, 0.0, nan, lat0 + dlat_200 * 1e7, lon0 + dlon_100_62 * 1e7, 60.0),
+        (21, 0, 0.0, 0.0, 0.0, nan, lat0, lon0, 0.0),
+    ]
+    assert len(items) == len(expected)
+    for seq, (item, row) in enumerate(zip(items, expected)):
+        command, current, p1, p2, p3, p4, x, y, z = row
+        assert item.seq == seq
+        assert item.frame == 6 and item.autocontinue == 1 and item.mission_type == 0
+        assert (item.command, item.current) == (command, current)
+        assert all(same(a, b) for a, b in zip(
+            (item.param1, item.param2, item.param3, item.param4), (p1, p2, p3, p4)))
+        assert item.z == z
+        # 100-200 m offsets: the radius-of-curvature formula is good to ~1e-3 m here,
+        # i.e. to ~0.1 degE7, plus 0.5 for the rounding.
+        assert abs(item.x - x) <= 0.6 and abs(item.y - y) <= 0.6
+        assert isinstance(item.x, int) and isinstance(item.y, int)
+    # 100 m east at 47 N is 0.0013147 deg of longitude; 200 m north, 0.0017989 deg of latitude.
+    assert items[3].y - lon0 == 13147
+    assert items[4].x - lat0 == 17989
+
+
+def test_rounding_error_at_most_half_degE7():
+    plan = make_plan([Waypoint(0.0, 0.0, 2.5, 0.0)]
+                     + [Waypoint(37.3 * k, -91.7 * k, 40.0 + k, float(k)) for k in range(1, 30)]
+                     + [Waypoint(0.0, 0.0, 2.5, 99.0)])
+    items = mission_items_from_plan(plan)
+    wps = plan.waypoints[1:-1]
+    lat, lon, _ = enu_to_geodetic([w.x_m for w in wps], [w.y_m for w in wps],
+                                  [w.z_m for w in wps], ORIGIN)
+    for item, la, lo in zip(items[2:-1], lat, lon):
+        assert abs(item.x * 1e-7 - la) <= 0.5e-7 + 1e-15
+        assert abs(item.y * 1e-7 - lo) <= 0.5e-7 + 1e-15
+
+
+@settings(max_examples=60, deadline=None)
+@given(st.floats(-5000.0, 5000.0), st.floats(-5000.0, 5000.0), st.floats(0.0, 500.0),
+       st.floats(-60.0, 60.0), st.floats(-179.0, 179.0))
+def test_item_position_round_trips(x_m, y_m, z_m, lat0, lon0):
+    origin = GeodeticOrigin(lat0, lon0, 0.0)
+    plan = make_plan([Waypoint(0.0, 0.0, 0.0, 0.0), Waypoint(x_m, y_m, z_m, 1.0),
+                      Waypoint(0.0, 0.0, 0.0, 2.0)], station=(0.0, 0.0, 0.0), origin=origin)
+    wp = mission_items_from_plan(plan)[2]
+    assert wp.z == pytest.approx(z_m, rel=1e-7, abs=1e-5)  # float32 on the wire
+    lat, lon = wp.x * 1e-7, wp.y * 1e-7
+    lat_true, lon_true, alt_true = enu_to_geodetic(x_m, y_m, z_m, origin)
+    x2, y2, _ = geodetic_to_enu(lat, lon, float(alt_true), origin)
+    # Half a degE7 is at most 5.6 mm of latitude or longitude.
+    assert math.hypot(float(x2) - x_m, float(y2) - y_m) <= 8e-3
+
+
+def test_station_altitude_is_home():
+    items = mission_items_from_plan(tiny_plan())
+    assert [i.z for i in items] == [50.0, 0.0, 50.0, 50.0, 60.0, 0.0]
+    assert [i.current for i in items] == [1, 0, 0, 0, 0, 0]
+    assert [i.seq for i in items] == list(range(6))
+
+
+def test_float_fields_are_float32():
+    item = MissionItem(0, 6, 16, 1, 1, 0.1, 2.0, 0.0, math.nan, 1, 2, 60.3)
+    as_f32 = struct.unpack('<f', struct.pack('<f', 60.3))[0]
+    assert item.z == as_f32 != 60.3
+    assert item.param1 == struct.unpack('<f', struct.pack('<f', 0.1))[0]
+    assert math.isnan(item.param4)
+
+
+def test_dicts_round_trip_strict_json():
+    items = mission_items_from_plan(tiny_plan())
+    rows = items_to_dicts(items)
+    text = json.dumps(rows, allow_nan=False)
+    assert rows[0]['param4'] is None
+    back = items_from_dicts(json.loads(text))
+    assert items_to_dicts(back) == rows
+    assert all(a.same_as(b) for a, b in zip(items, back))
+    assert not items[0].same_as(items[2])
+    # NaN written as NaN (non-strict JSON) reads back as NaN too; mission_type defaults to 0.
+    rows[0]['param4'] = math.nan
+    del rows[0]['mission_type']
+    assert items_from_dicts(rows)[0].same_as(items[0])
+
+
+def test_items_from_dicts_names_row_and_key():
+    rows = items_to_dicts(mission_items_from_plan(tiny_plan()))
+    del rows[2]['z']
+    with pytest.raises(InvalidInputError, match=r"mission item 2: missing key 'z'"):
+        items_from_dicts(rows)
+    rows = items_to_dicts(mission_items_from_plan(tiny_plan()))
+    rows[3]['x'] = 2 ** 31
+    with pytest.raises(InvalidInputError, match=r'mission item 3: .*x'):
+        items_from_dicts(rows)
+
+
+@pytest.mark.parametrize('kwargs, what', [
+    ({'seq': -1}, 'seq'), ({'x': 2 ** 31}, 'x'), ({'y': 1.5}, 'y'),
+    ({'z': math.nan}, 'z'), ({'param2': math.inf}, 'param2'), ({'param1': 1e39}, 'param1'),
+    ({'command': 70000}, 'command'), ({'z': '1'}, 'z'),
+])
+def test_mission_item_rejects(kwargs, what):
+    fields = {'seq': 0, 'frame': 6, 'command': 16, 'current': 1, 'autocontinue': 1,
+              'param1': 0.0, 'param2': 2.0, 'param3': 0.0, 'param4': math.nan, 'x': 0, 'y': 0,
+              'z': 10.0}
+    fields.update(kwargs)
+    with pytest.raises(InvalidInputError, match=what):
+        MissionItem(**fields)
+
+
+def test_nan_waypoint_names_index():
+    wps = list(tiny_plan().waypoints)
+    wps[2] = Waypoint(math.nan, 0.0, 52.5, 13.0)
+    with pytest.raises(InvalidInputError, match=r'waypoint 2: x_m is not finite'):
+        mission_items_from_plan(make_plan(wps))
+    wps[2] = Waypoint(100.0, 0.0, math.inf, 13.0)
+    with pytest.raises(InvalidInputError, match=r'waypoint 2: z_m is not finite'):
+        mission_items_from_plan(make_plan(wps))
+
+
+@pytest.mark.parametrize('column, value, what', [
+    (0, 91.0, 'latitude'), (0, -90.5, 'latitude'), (1, 180.5, 'longitude'),
+    (0, math.nan, 'latitude')])
+def test_out_of_range_geodetic_names_index(monkeypatch, column, value, what):
+    # The ENU -> geodetic conversion itself never leaves [-90, 90] x [-180, 180]; this
+    # checks that the mission does not trust it blindly.
+    real = mission.enu_to_geodetic
+
+    def broken(x, y, z, origin):
+        out = [arr.copy() for arr in real(x, y, z, origin)]
+        out[column][3] = value
+        return tuple(out)
+
+    monkeypatch.setattr(mission, 'enu_to_geodetic', broken)
+    with pytest.raises(InvalidInputError, match=rf'waypoint 3: {what}'):
+        mission_items_from_plan(tiny_plan())
+
+
+def test_below_station_names_index():
+    wps = list(tiny_plan().waypoints)
+    wps[3] = Waypoint(100.0, 200.0, 1.0, 30.0)
+    with pytest.raises(InvalidInputError, match=r'waypoint 3: altitude relative to the station'):
+        mission_items_from_plan(make_plan(wps))
+
+
+def test_bad_plans():
+    wps = list(tiny_plan().waypoints)
+    with pytest.raises(InvalidInputError, match='at least one airborne waypoint'):
+        mission_items_from_plan(make_plan([wps[0], wps[-1]]))
+    with pytest.raises(InvalidInputError, match='waypoint 0: expected the station'):
+        mission_items_from_plan(make_plan([Waypoint(5.0, 0.0, 2.5, 0.0)] + wps[1:]))
+    with pytest.raises(InvalidInputError, match='waypoint 4: expected the station'):
+        mission_items_from_plan(make_plan(wps[:-1] + [Waypoint(0.0, 9.0, 2.5, 60.0)]))
+    with pytest.raises(InvalidInputError, match='speed_mps'):
+        mission_items_from_plan(tiny_plan(speed_mps=math.nan))
+    with pytest.raises(InvalidInputError, match='acceptance_radius_m'):
+        mission_items_from_plan(tiny_plan(), acceptance_radius_m=-1.0)

@@ -1,0 +1,295 @@
+"""
+A plan as a MAVLink mission: the MISSION_ITEM_INT records a vehicle's autopilot flies.
+
+Pure data and arithmetic (no pymavlink): ``uav_priority_planner.mavlink`` carries the items
+over the MAVLink mission protocol. The mission is PX4-style, in
+MAV_FRAME_GLOBAL_RELATIVE_ALT_INT (altitudes relative to the station, which is home)::
+
+    0      NAV_TAKEOFF at the station to the first airborne waypoint's altitude
+    1      DO_CHANGE_SPEED to the plan's ground speed
+    2..    one NAV_WAYPOINT per airborne plan waypoint (all but the first and last)
+    n - 1  NAV_LAND at the station
+
+Float fields are held as the float32 values MAVLink puts on the wire, so an item built here
+compares equal, field by field, with what a vehicle receives.
+"""
+
+from dataclasses import dataclass, fields
+import math
+from numbers import Integral, Real
+import struct
+from typing import Iterable, Sequence
+
+import numpy as np
+
+from .errors import InvalidInputError
+from .frames import enu_to_geodetic
+from .plan import Plan
+
+# MAVLink enum values, from message_definitions/v1.0/common.xml (names as there).
+#: MAV_FRAME_GLOBAL_INT: WGS84, altitude above mean sea level, lat/lon as degE7.
+MAV_FRAME_GLOBAL_INT = 5
+#: MAV_FRAME_GLOBAL_RELATIVE_ALT_INT: WGS84, altitude relative to home, lat/lon as degE7.
+MAV_FRAME_GLOBAL_RELATIVE_ALT_INT = 6
+#: MAV_CMD_NAV_WAYPOINT: param1 hold [s], param2 acceptance radius [m], param3 pass
+#: radius [m], param4 yaw [deg] (NaN: unchanged).
+MAV_CMD_NAV_WAYPOINT = 16
+#: MAV_CMD_NAV_LAND: param1 abort altitude [m], param2 precision land mode, param4 yaw [deg].
+MAV_CMD_NAV_LAND = 21
+#: MAV_CMD_NAV_TAKEOFF: param1 minimum pitch [deg], param4 yaw [deg].
+MAV_CMD_NAV_TAKEOFF = 22
+#: MAV_CMD_DO_CHANGE_SPEED: param1 SPEED_TYPE, param2 speed [m/s], param3 throttle [%]
+#: (-1: no change).
+MAV_CMD_DO_CHANGE_SPEED = 178
+#: SPEED_TYPE_GROUNDSPEED (SPEED_TYPE enum), for DO_CHANGE_SPEED param1.
+SPEED_TYPE_GROUNDSPEED = 1
+#: MAV_MISSION_TYPE_MISSION (MAV_MISSION_TYPE enum): the flight mission.
+MAV_MISSION_TYPE_MISSION = 0
+
+#: Scale of MISSION_ITEM_INT x/y: latitude and longitude are integers in degrees * 1e7.
+DEG_E7 = 1e7
+
+# How far [m] (horizontally) the first and last waypoints may be from the station.
+_STATION_TOLERANCE_M = 1e-3
+
+# (name, lowest, highest) of the integer fields, as MISSION_ITEM_INT types them.
+_INT_FIELDS = (('seq', 0, 0xFFFF), ('frame', 0, 0xFF), ('command', 0, 0xFFFF),
+               ('current', 0, 0xFF), ('autocontinue', 0, 0xFF),
+               ('x', -2 ** 31, 2 ** 31 - 1), ('y', -2 ** 31, 2 ** 31 - 1),
+               ('mission_type', 0, 0xFF))
+# Float fields; the params may be NaN ("unset"), z may not.
+_PARAM_FIELDS = ('param1', 'param2', 'param3', 'param4')
+_FLOAT_FIELDS = _PARAM_FIELDS + ('z',)
+
+
+def _deg_e7(value: float) -> int:
+    """Return an angle [deg] as the nearest integer degE7."""
+    return int(round(float(value) * DEG_E7))
+
+
+def _float32(value: float) -> float:
+    """Return ``value`` rounded to the nearest float32 (the MAVLink wire type)."""
+    return struct.unpack('<f', struct.pack('<f', value))[0]
+
+
+@dataclass(frozen=True)
+class MissionItem:
+    """
+    One MAVLink MISSION_ITEM_INT.
+
+    ``x``/``y`` are latitude/longitude as int32 degE7 in the global frames; ``z`` is the
+    altitude [m] (relative to home in MAV_FRAME_GLOBAL_RELATIVE_ALT_INT). ``param1`` ..
+    ``param4`` and ``z`` are rounded to float32 on construction; the params may be NaN,
+    everything else must be finite and in its MAVLink type's range.
+
+    Raises
+    ------
+    InvalidInputError
+        If a field is not a number of its kind or out of range (the message names it).
+
+    """
+
+    seq: int
+    frame: int
+    command: int
+    current: int
+    autocontinue: int
+    param1: float
+    param2: float
+    param3: float
+    param4: float
+    x: int
+    y: int
+    z: float
+    mission_type: int = MAV_MISSION_TYPE_MISSION
+
+    def __post_init__(self) -> None:
+        for name, lo, hi in _INT_FIELDS:
+            value = getattr(self, name)
+            if not isinstance(value, Integral) or not lo <= value <= hi:
+                raise InvalidInputError(
+                    f'mission item {name} must be an integer in [{lo}, {hi}], got {value!r}')
+            object.__setattr__(self, name, int(value))
+        for name in _FLOAT_FIELDS:
+            value = getattr(self, name)
+            if not isinstance(value, Real) or isinstance(value, bool):
+                raise InvalidInputError(f'mission item {name} must be a number, got {value!r}')
+            value = float(value)
+            if math.isnan(value) and name in _PARAM_FIELDS:
+                object.__setattr__(self, name, math.nan)
+                continue
+            try:
+                rounded = _float32(value)
+            except OverflowError:
+                rounded = math.inf
+            if not math.isfinite(rounded):
+                raise InvalidInputError(
+                    f'mission item {name} must be finite in float32'
+                    f'{" or NaN" if name in _PARAM_FIELDS else ""}, got {value!r}')
+            object.__setattr__(self, name, rounded)
+
+    def same_as(self, other: 'MissionItem') -> bool:
+        """
+        Return True if every field equals ``other``'s, NaN equal to NaN.
+
+        Parameters
+        ----------
+        other
+            The item to compare with.
+
+        """
+        return items_to_dicts([self]) == items_to_dicts([other])
+
+
+def mission_items_from_plan(plan: Plan,
+                            acceptance_radius_m: float = 2.0) -> list[MissionItem]:
+    """
+    Return the MAVLink mission that flies ``plan`` (see the module docstring).
+
+    Parameters
+    ----------
+    plan
+        The plan; its first and last waypoints are the station (checked horizontally, to
+        1 mm), on the ground.
+    acceptance_radius_m
+        NAV_WAYPOINT acceptance radius [m], finite and >= 0.
+
+    Returns
+    -------
+    list of MissionItem
+        seq 0..n-1; ``current`` is 1 for item 0 only; every item autocontinues.
+
+    Raises
+    ------
+    InvalidInputError
+        If the plan has no airborne waypoint, its first or last waypoint is not at the
+        station, a waypoint coordinate is not finite, a latitude/longitude is out of range,
+        an airborne altitude relative to the station is negative or not finite, or the speed
+        or the acceptance radius is invalid. The message names the waypoint index.
+
+    """
+    if not (isinstance(acceptance_radius_m, Real) and math.isfinite(acceptance_radius_m)
+            and acceptance_radius_m >= 0.0):
+        raise InvalidInputError(
+            f'acceptance_radius_m must be finite and >= 0, got {acceptance_radius_m!r}')
+    speed = plan.speed_mps
+    if not (isinstance(speed, Real) and math.isfinite(speed) and speed > 0.0):
+        raise InvalidInputError(f'plan speed_mps must be finite and > 0, got {speed!r}')
+    station = tuple(plan.station_m)
+    if len(station) != 3 or not all(isinstance(c, Real) and math.isfinite(c) for c in station):
+        raise InvalidInputError(f'plan station must be 3 finite coordinates, got {station!r}')
+    waypoints = tuple(plan.waypoints)
+    if len(waypoints) < 3:
+        raise InvalidInputError(
+            f'plan has {len(waypoints)} waypoints; a mission needs the station, at least one '
+            'airborne waypoint and the station again')
+    for index, wp in enumerate(waypoints):
+        for name in ('x_m', 'y_m', 'z_m'):
+            value = getattr(wp, name)
+            if not (isinstance(value, Real) and math.isfinite(value)):
+                raise InvalidInputError(f'waypoint {index}: {name} is not finite ({value!r})')
+    for index in (0, len(waypoints) - 1):
+        wp = waypoints[index]
+        if max(abs(wp.x_m - station[0]), abs(wp.y_m - station[1])) > _STATION_TOLERANCE_M:
+            raise InvalidInputError(
+                f'waypoint {index}: expected the station at x, y = {station[:2]} m, got '
+                f'{(wp.x_m, wp.y_m)}')
+
+    # Station last, so that one call converts everything.
+    xyz = np.array([wp.position() for wp in waypoints] + [station], dtype=float)
+    lat, lon, _ = enu_to_geodetic(xyz[:, 0], xyz[:, 1], xyz[:, 2], plan.origin)
+    lat = np.atleast_1d(lat)
+    lon = np.atleast_1d(lon)
+    for index in range(len(xyz)):
+        what = 'station' if index == len(waypoints) else f'waypoint {index}'
+        if not (math.isfinite(lat[index]) and -90.0 <= lat[index] <= 90.0):
+            raise InvalidInputError(f'{what}: latitude {lat[index]!r} deg is not in [-90, 90]')
+        if not (math.isfinite(lon[index]) and -180.0 <= lon[index] <= 180.0):
+            raise InvalidInputError(
+                f'{what}: longitude {lon[index]!r} deg is not in [-180, 180]')
+    rel_alt = [wp.z_m - station[2] for wp in waypoints]
+    for index in range(1, len(waypoints) - 1):
+        if not (math.isfinite(rel_alt[index]) and rel_alt[index] >= 0.0):
+            raise InvalidInputError(
+                f'waypoint {index}: altitude relative to the station {rel_alt[index]!r} m '
+                'must be finite and >= 0')
+
+    st_lat, st_lon = _deg_e7(lat[-1]), _deg_e7(lon[-1])
+    frame = MAV_FRAME_GLOBAL_RELATIVE_ALT_INT
+    rows = [
+        (frame, MAV_CMD_NAV_TAKEOFF, 0.0, 0.0, 0.0, math.nan, st_lat, st_lon, rel_alt[1]),
+        (frame, MAV_CMD_DO_CHANGE_SPEED, float(SPEED_TYPE_GROUNDSPEED), float(speed), -1.0,
+         0.0, 0, 0, 0.0),
+    ]
+    for index in range(1, len(waypoints) - 1):
+        rows.append((frame, MAV_CMD_NAV_WAYPOINT, 0.0, float(acceptance_radius_m), 0.0,
+                     math.nan, _deg_e7(lat[index]), _deg_e7(lon[index]), rel_alt[index]))
+    rows.append((frame, MAV_CMD_NAV_LAND, 0.0, 0.0, 0.0, math.nan, st_lat, st_lon, 0.0))
+    return [MissionItem(seq=seq, frame=row[0], command=row[1], current=int(seq == 0),
+                        autocontinue=1, param1=row[2], param2=row[3], param3=row[4],
+                        param4=row[5], x=row[6], y=row[7], z=float(row[8]))
+            for seq, row in enumerate(rows)]
+
+
+def items_to_dicts(items: Iterable[MissionItem]) -> list[dict]:
+    """
+    Return the items as JSON-ready dicts, one per item, keys as the MissionItem fields.
+
+    NaN params become None, so that the result is strict JSON and two lists compare equal
+    with ``==`` exactly when every field matches (NaN matching NaN).
+
+    Parameters
+    ----------
+    items
+        The mission items.
+
+    """
+    out = []
+    for item in items:
+        row = {}
+        for fld in fields(MissionItem):
+            value = getattr(item, fld.name)
+            row[fld.name] = None if isinstance(value, float) and math.isnan(value) else value
+        out.append(row)
+    return out
+
+
+def items_from_dicts(rows: Sequence[dict]) -> list[MissionItem]:
+    """
+    Read items written by :func:`items_to_dicts` (None or NaN params are NaN).
+
+    Parameters
+    ----------
+    rows
+        One dict per item; ``mission_type`` may be missing (0).
+
+    Returns
+    -------
+    list of MissionItem
+
+    Raises
+    ------
+    InvalidInputError
+        If a row is not a dict, lacks a field or holds an invalid value (the message names
+        the row index and the field).
+
+    """
+    items = []
+    for index, row in enumerate(rows):
+        if not isinstance(row, dict):
+            raise InvalidInputError(f'mission item {index}: expected a dict, got {row!r}')
+        kwargs = {}
+        for fld in fields(MissionItem):
+            if fld.name not in row:
+                if fld.name == 'mission_type':
+                    continue
+                raise InvalidInputError(f'mission item {index}: missing key {fld.name!r}')
+            value = row[fld.name]
+            if value is None and fld.name in _PARAM_FIELDS:
+                value = math.nan
+            kwargs[fld.name] = value
+        try:
+            items.append(MissionItem(**kwargs))
+        except InvalidInputError as err:
+            raise InvalidInputError(f'mission item {index}: {err}') from err
+    return items

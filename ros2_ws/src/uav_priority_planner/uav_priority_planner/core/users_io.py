@@ -1,0 +1,99 @@
+"""
+Users files: CSV (header row) or JSON (a list of objects, or {"users": [...]}).
+
+Columns / keys: ``id``; either ``lat``/``lon`` [deg] or ``x_m``/``y_m`` (map frame, ENU)
+[m]; optional ``z_m`` [m] (default 0, the ground); ``w`` in (0, 1].
+"""
+
+import csv
+import json
+import pathlib
+from typing import List
+
+from .errors import InvalidInputError
+from .frames import geodetic_to_enu, GeodeticOrigin
+from .service_area import GroundUser
+
+
+def read_users(path, origin: GeodeticOrigin) -> List[GroundUser]:
+    """
+    Read a users file; lat/lon rows are converted to the map frame with ``origin``.
+
+    Raises
+    ------
+    InvalidInputError
+        Naming the file and the row (1-based, header excluded) that is wrong.
+
+    """
+    path = pathlib.Path(path)
+    try:
+        text = path.read_text(encoding='utf-8')
+    except OSError as err:
+        raise InvalidInputError(f'users file {path}: cannot read: {err.strerror}') from err
+    if path.suffix.lower() == '.json':
+        try:
+            data = json.loads(text)
+        except json.JSONDecodeError as err:
+            raise InvalidInputError(f'users file {path}: not valid JSON: {err}') from err
+        rows = data.get('users') if isinstance(data, dict) else data
+        if not isinstance(rows, list):
+            raise InvalidInputError(f'users file {path}: expected a list of users')
+    elif path.suffix.lower() == '.csv':
+        rows = list(csv.DictReader(text.splitlines()))
+    else:
+        raise InvalidInputError(f'users file {path}: unknown format (use .csv or .json)')
+    users = []
+    seen = set()
+    for i, row in enumerate(rows, start=1):
+        where = f'users file {path}, row {i}'
+        if not isinstance(row, dict):
+            raise InvalidInputError(f'{where}: expected an object')
+        try:
+            users.append(_user_from_row(row, origin))
+        except InvalidInputError as err:
+            raise InvalidInputError(f'{where}: {err}') from err
+        if users[-1].user_id in seen:
+            raise InvalidInputError(f'{where}: duplicate id {users[-1].user_id!r}')
+        seen.add(users[-1].user_id)
+    if not users:
+        raise InvalidInputError(f'users file {path}: no users')
+    return users
+
+
+def _number(row: dict, key: str) -> float:
+    try:
+        return float(row[key])
+    except (TypeError, ValueError) as err:
+        raise InvalidInputError(f'{key} must be a number, got {row[key]!r}') from err
+
+
+def _present(row: dict, key: str) -> bool:
+    return row.get(key) not in (None, '')
+
+
+def _user_from_row(row: dict, origin: GeodeticOrigin) -> GroundUser:
+    if not _present(row, 'id'):
+        raise InvalidInputError('missing id')
+    if not _present(row, 'w'):
+        raise InvalidInputError('missing w')
+    z = _number(row, 'z_m') if _present(row, 'z_m') else 0.0
+    if _present(row, 'lat') and _present(row, 'lon'):
+        if _present(row, 'x_m') or _present(row, 'y_m'):
+            raise InvalidInputError('give lat/lon or x_m/y_m, not both')
+        x, y, _ = geodetic_to_enu(_number(row, 'lat'), _number(row, 'lon'), origin.alt_m, origin)
+        x, y = float(x), float(y)
+    elif _present(row, 'x_m') and _present(row, 'y_m'):
+        x, y = _number(row, 'x_m'), _number(row, 'y_m')
+    else:
+        raise InvalidInputError('needs lat/lon or x_m/y_m')
+    return GroundUser(str(row['id']), x, y, z, _number(row, 'w'))
+
+
+def write_users_csv(path, users) -> None:
+    """Write users as a CSV file in the map frame (id, x_m, y_m, z_m, w)."""
+    with open(path, 'w', newline='', encoding='utf-8') as out:
+        writer = csv.writer(out)
+        writer.writerow(['id', 'x_m', 'y_m', 'z_m', 'w'])
+        for u in users:
+            writer.writerow([u.user_id, f'{u.x_m:.3f}', f'{u.y_m:.3f}', f'{u.z_m:.3f}',
+                             f'{u.w:.6f}'])

@@ -1,0 +1,133 @@
+"""
+``uav-planner demo``: the main job end to end on the embedded Helsinki map.
+
+1. A seeded scenario: users on open ground, the station on the roof nearest the map centre
+   (written to users.csv and scenario.yaml, reusable with ``uav-planner plan``).
+2. A MAVSDK vehicle (MissionRawServer) on loopback, in a subprocess.
+3. The four nodes (map_server, user_registry, planner, mavlink_bridge) in this process.
+4. A client registers the users, asks for a plan (action feedback printed), uploads it.
+5. Prints what the vehicle received and the summary; writes plan.json and plan.png.
+"""
+
+import json
+import os
+import pathlib
+import random
+import socket
+import subprocess
+import sys
+import time
+
+import rclpy
+from rclpy.context import Context
+
+from .core.config import load_config
+from .core.geometry.los import LosIndex
+from .core.maps import default_map_path, load_map
+from .core.mission import items_from_dicts, mission_items_from_plan
+from .core.plan import plan_summary
+from .core.scenario import random_users, roof_station_xy
+from .core.service_area import service_area_grid
+from .core.users_io import write_users_csv
+from .ros.bringup import Graph
+from .ros.client import PlannerClient
+from .ros.conversions import msg_to_plan
+
+
+def free_udp_port() -> int:
+    """Return a UDP port on 127.0.0.1 that is free now."""
+    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as s:
+        s.bind(('127.0.0.1', 0))
+        return s.getsockname()[1]
+
+
+def start_vehicle(port: int, out_path: pathlib.Path, duration_s: float = 300.0):
+    """Start the MAVSDK vehicle subprocess listening on udpin://127.0.0.1:port."""
+    return subprocess.Popen(
+        [sys.executable, '-m', 'uav_priority_planner.mavlink.sim_vehicle',
+         '--url', f'udpin://127.0.0.1:{port}', '--out', str(out_path),
+         '--duration-s', str(duration_s), '--missions', '1'],
+        stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+
+
+def run_demo(out_dir: str, n_users: int = 12, seed: int = 0) -> int:
+    """Run the demo (see the module docstring); return the exit code."""
+    t0 = time.monotonic()
+    out = pathlib.Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    map_path = str(default_map_path())
+    base = load_config(None, {'planner.seed': seed})
+    obstacle_map = load_map(map_path, base.buildings)
+    users = random_users(obstacle_map, n_users, seed)
+    sx, sy = roof_station_xy(obstacle_map)
+    write_users_csv(out / 'users.csv', users)
+    (out / 'scenario.yaml').write_text(
+        f'# uav-planner demo scenario (seed {seed})\nstation:\n  x_m: {sx:.3f}\n  y_m: {sy:.3f}\n'
+        f'planner:\n  seed: {seed}\n', encoding='utf-8')
+    config = load_config(out / 'scenario.yaml')
+    print(f'[demo] map {map_path}: {len(obstacle_map.cuboids)} buildings; {n_users} users, '
+          f'station at ({sx:.0f}, {sy:.0f}) m on a roof', flush=True)
+
+    port = free_udp_port()
+    received_path = out / 'vehicle_received.json'
+    received_path.unlink(missing_ok=True)
+    vehicle = start_vehicle(port, received_path)
+    os.environ.setdefault('ROS_AUTOMATIC_DISCOVERY_RANGE', 'LOCALHOST')
+    domain = int(os.environ.get('ROS_DOMAIN_ID', random.randint(1, 100)))
+    context = Context()
+    rclpy.init(context=context, domain_id=domain)
+    graph = client = None
+    try:
+        graph = Graph(config, map_path, f'udpout:127.0.0.1:{port}', context)
+        client = PlannerClient(context, 'demo_client')
+        client.wait_for_services()
+        reply = client.register(users)
+        client.wait_for_users(len(users))
+        print(f'[demo] registered {reply.accepted} users (ROS domain {domain})', flush=True)
+
+        def on_feedback(fb):
+            if fb.stage == 'optimizing' and fb.iteration in (1, fb.iterations_total) or (
+                    fb.stage == 'service_areas' and fb.iteration == fb.iterations_total):
+                print(f'[demo] plan_mission: {fb.stage} {fb.iteration}/{fb.iterations_total}, '
+                      f'best objective {fb.best_objective:.1f} s, {fb.elapsed_s:.1f} s',
+                      flush=True)
+
+        _, result = client.plan(on_feedback=on_feedback)
+        if not result.plan.waypoints:
+            print(f'[demo] planning failed: {result.error_msg}', file=sys.stderr)
+            return 1
+        plan = msg_to_plan(result.plan)
+        upload = client.upload()
+        print(f'[demo] upload_mission: success={upload.success}, {upload.items_sent} items: '
+              f'{upload.error_msg}', flush=True)
+        if not upload.success:
+            return 1
+        vehicle.wait(timeout=10.0)
+        sent = mission_items_from_plan(plan)
+        got = items_from_dicts(json.loads(received_path.read_text())['missions'][0]['items'])
+        same = len(sent) == len(got) and all(a.same_as(b) for a, b in zip(sent, got))
+        print(f'[demo] vehicle (MAVSDK MissionRawServer) received {len(got)} items; identical to '
+              f'the {len(sent)} sent: {"yes" if same else "NO"}')
+        for item in got:
+            print(f'         seq {item.seq:2d} cmd {item.command:3d} frame {item.frame} '
+                  f'lat {item.x / 1e7:.7f} lon {item.y / 1e7:.7f} alt {item.z:6.1f} m')
+    finally:
+        if client is not None:
+            client.destroy()
+        if graph is not None:
+            graph.destroy()
+        rclpy.try_shutdown(context=context)
+        if vehicle.poll() is None:
+            vehicle.kill()
+        vehicle.wait()
+    plan.write_json(out / 'plan.json')
+    los = LosIndex(obstacle_map.cuboids)
+    areas = [service_area_grid(u, config.link, plan.altitude_m, config.service_area.grid_spacing_m,
+                               los) for u in users]
+    from .viz import plot_plan
+    plot_plan(plan, obstacle_map, areas, out / 'plan.png')
+    print('[demo] summary')
+    print(plan_summary(plan))
+    print(f'[demo] wrote {out / "plan.json"}, {out / "plan.png"}, {out / "users.csv"}, '
+          f'{out / "scenario.yaml"}, {received_path} in {time.monotonic() - t0:.1f} s')
+    return 0 if same and plan.feasible else 1

@@ -1,0 +1,1 @@
+"""MAVLink transport: upload a mission to a vehicle, and a simulated vehicle for tests."""

@@ -1,0 +1,96 @@
+"""A small rclpy client of the planner graph: register users, plan, upload (demo and tests)."""
+
+import time
+import typing
+
+from rclpy.action import ActionClient
+from rclpy.executors import SingleThreadedExecutor
+from rclpy.node import Node
+from uav_planner_msgs.action import PlanMission
+from uav_planner_msgs.msg import GroundUserArray
+from uav_planner_msgs.srv import RegisterUsers, UploadMission
+
+from .conversions import user_to_msg
+from .qos import LATCHED
+
+
+class PlannerClient:
+    """
+    Call the graph's services and action from a node of its own (own executor).
+
+    Parameters
+    ----------
+    context
+        rclpy context of the graph.
+    name
+        Node name of the client.
+
+    """
+
+    def __init__(self, context=None, name: str = 'planner_client') -> None:
+        self.node = Node(name, context=context)
+        self.executor = SingleThreadedExecutor(context=context)
+        self.executor.add_node(self.node)
+        self._register = self.node.create_client(RegisterUsers, 'register_users')
+        self._upload = self.node.create_client(UploadMission, 'upload_mission')
+        self._plan = ActionClient(self.node, PlanMission, 'plan_mission')
+        self.users_msg = None
+        self.node.create_subscription(GroundUserArray, 'users', self._on_users, LATCHED)
+
+    def _on_users(self, msg: GroundUserArray) -> None:
+        self.users_msg = msg
+
+    def _wait(self, future, timeout_s: float, what: str):
+        self.executor.spin_until_future_complete(future, timeout_sec=timeout_s)
+        if not future.done():
+            raise TimeoutError(f'{what}: no answer within {timeout_s} s')
+        return future.result()
+
+    def wait_for_services(self, timeout_s: float = 10.0) -> None:
+        """Wait until register_users, upload_mission and plan_mission are available."""
+        deadline = time.monotonic() + timeout_s
+        for name, ready in (('register_users', self._register.wait_for_service),
+                            ('upload_mission', self._upload.wait_for_service),
+                            ('plan_mission', self._plan.wait_for_server)):
+            if not ready(timeout_sec=max(0.1, deadline - time.monotonic())):
+                raise TimeoutError(f'{name} not available within {timeout_s} s')
+
+    def register(self, users, timeout_s: float = 10.0) -> RegisterUsers.Response:
+        """Register core users (or GroundUser messages) and return the response."""
+        msgs = [u if hasattr(u, 'priority') else user_to_msg(u) for u in users]
+        return self._wait(self._register.call_async(RegisterUsers.Request(users=msgs)),
+                          timeout_s, 'register_users')
+
+    def wait_for_users(self, count: int, timeout_s: float = 10.0) -> GroundUserArray:
+        """Spin until the latched ``users`` topic holds ``count`` users."""
+        deadline = time.monotonic() + timeout_s
+        while time.monotonic() < deadline:
+            if self.users_msg is not None and len(self.users_msg.users) == count:
+                return self.users_msg
+            self.executor.spin_once(timeout_sec=0.1)
+        have = None if self.users_msg is None else len(self.users_msg.users)
+        raise TimeoutError(f'users topic: expected {count} users, have {have}')
+
+    def plan(self, method: str = '', time_limit_s: float = 0.0, timeout_s: float = 300.0,
+             on_feedback: typing.Optional[typing.Callable] = None):
+        """Send a plan_mission goal; return (status, result)."""
+        goal = PlanMission.Goal(method=method, time_limit_s=time_limit_s)
+        callback = (lambda fb: on_feedback(fb.feedback)) if on_feedback else None
+        handle = self._wait(self._plan.send_goal_async(goal, feedback_callback=callback), 10.0,
+                            'plan_mission goal')
+        if not handle.accepted:
+            raise RuntimeError('plan_mission goal rejected')
+        response = self._wait(handle.get_result_async(), timeout_s, 'plan_mission result')
+        return response.status, response.result
+
+    def upload(self, url: str = '', timeout_s: float = 0.0,
+               wait_s: float = 60.0) -> UploadMission.Response:
+        """Call upload_mission and return the response."""
+        request = UploadMission.Request(url=url, timeout_s=timeout_s)
+        return self._wait(self._upload.call_async(request), wait_s, 'upload_mission')
+
+    def destroy(self) -> None:
+        """Destroy the client node."""
+        self._plan.destroy()
+        self.executor.shutdown(timeout_sec=2.0)
+        self.node.destroy_node()

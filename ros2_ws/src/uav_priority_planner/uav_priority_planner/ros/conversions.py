@@ -1,0 +1,137 @@
+"""Message <-> core conversions, in one module: every node goes through these."""
+
+import math
+
+from builtin_interfaces.msg import Time
+from geometry_msgs.msg import Point, Pose, PoseStamped, Quaternion, Vector3
+from nav_msgs.msg import Path
+import numpy as np
+from std_msgs.msg import Header
+from uav_planner_msgs.msg import (Cuboid, GroundUser as GroundUserMsg, GroundUserArray,
+                                  LinkBudget as LinkBudgetMsg, ObstacleMap as ObstacleMapMsg,
+                                  Plan as PlanMsg, PlannedUser as PlannedUserMsg, PlanWaypoint)
+
+from ..core.frames import GeodeticOrigin
+from ..core.link import LinkBudget
+from ..core.obstacles import CuboidSet, ObstacleMap
+from ..core.plan import Plan, PlannedUser, Waypoint
+from ..core.service_area import GroundUser
+from ..core.settings import to_mapping
+
+#: Frame id of every local position.
+MAP_FRAME = 'map'
+
+
+def _header(stamp: Time) -> Header:
+    return Header(stamp=stamp, frame_id=MAP_FRAME)
+
+
+def obstacle_map_to_msg(obstacle_map: ObstacleMap, stamp: Time) -> ObstacleMapMsg:
+    """Convert a core ObstacleMap to its message."""
+    cub = obstacle_map.cuboids
+    msg = ObstacleMapMsg(header=_header(stamp),
+                         origin_latitude_deg=obstacle_map.origin.lat_deg,
+                         origin_longitude_deg=obstacle_map.origin.lon_deg,
+                         origin_altitude_m=obstacle_map.origin.alt_m,
+                         source=obstacle_map.source)
+    for i in range(len(cub)):
+        yaw = float(cub.yaw_rad[i])
+        base, top = float(cub.base_m[i]), float(cub.top_m[i])
+        pose = Pose(position=Point(x=float(cub.center_xy_m[i, 0]), y=float(cub.center_xy_m[i, 1]),
+                                   z=(base + top) / 2.0),
+                    orientation=Quaternion(x=0.0, y=0.0, z=math.sin(yaw / 2.0),
+                                           w=math.cos(yaw / 2.0)))
+        msg.cuboids.append(Cuboid(pose=pose, size=Vector3(x=float(cub.length_m[i]),
+                                                          y=float(cub.width_m[i]), z=top - base),
+                                  building_id=cub.building_ids[i]))
+    return msg
+
+
+def msg_to_obstacle_map(msg: ObstacleMapMsg) -> ObstacleMap:
+    """Convert an ObstacleMap message to the core type (raises InvalidInputError if bad)."""
+    n = len(msg.cuboids)
+    center = np.zeros((n, 2))
+    length, width, yaw, base, top = (np.zeros(n) for _ in range(5))
+    for i, c in enumerate(msg.cuboids):
+        center[i] = (c.pose.position.x, c.pose.position.y)
+        length[i], width[i] = c.size.x, c.size.y
+        q = c.pose.orientation
+        yaw[i] = 2.0 * math.atan2(q.z, q.w)
+        base[i] = c.pose.position.z - c.size.z / 2.0
+        top[i] = c.pose.position.z + c.size.z / 2.0
+    cuboids = CuboidSet(center, length, width, yaw, base, top,
+                        tuple(c.building_id for c in msg.cuboids))
+    origin = GeodeticOrigin(msg.origin_latitude_deg, msg.origin_longitude_deg,
+                            msg.origin_altitude_m)
+    return ObstacleMap(origin, cuboids, msg.source)
+
+
+def user_msg_to_core(msg: GroundUserMsg) -> GroundUser:
+    """Convert a GroundUser message (raises InvalidInputError naming the bad field)."""
+    return GroundUser(msg.id, msg.position.x, msg.position.y, msg.position.z, msg.priority)
+
+
+def user_to_msg(user: GroundUser) -> GroundUserMsg:
+    """Convert a core GroundUser to its message."""
+    return GroundUserMsg(id=user.user_id, position=Point(x=user.x_m, y=user.y_m, z=user.z_m),
+                         priority=user.w)
+
+
+def users_to_msg(users, stamp: Time) -> GroundUserArray:
+    """Convert core users to a GroundUserArray."""
+    return GroundUserArray(header=_header(stamp), users=[user_to_msg(u) for u in users])
+
+
+def _point(xyz) -> Point:
+    if xyz is None:
+        return Point(x=math.nan, y=math.nan, z=math.nan)
+    return Point(x=float(xyz[0]), y=float(xyz[1]), z=float(xyz[2]))
+
+
+def plan_to_msg(plan: Plan, stamp: Time) -> PlanMsg:
+    """Convert a core Plan to its message (unset times and positions are NaN)."""
+    msg = PlanMsg(header=_header(stamp), origin_latitude_deg=plan.origin.lat_deg,
+                  origin_longitude_deg=plan.origin.lon_deg, origin_altitude_m=plan.origin.alt_m,
+                  altitude_m=plan.altitude_m, speed_mps=plan.speed_mps, t_max_s=plan.t_max_s,
+                  iw=plan.iw, station=_point(plan.station_m),
+                  link=LinkBudgetMsg(**to_mapping(plan.link)), method=plan.method,
+                  seed=int(plan.seed), objective=plan.objective,
+                  mission_time_s=plan.mission_time_s, feasible=plan.feasible)
+    msg.waypoints = [PlanWaypoint(position=Point(x=w.x_m, y=w.y_m, z=w.z_m), t_s=w.t_s,
+                                  serves=list(w.serves)) for w in plan.waypoints]
+    msg.users = [PlannedUserMsg(id=u.user_id, priority=u.w, position=_point(u.position_m),
+                                d_max_m=u.d_max_m, served=u.served,
+                                t_s=u.t_s if u.t_s is not None else math.nan,
+                                service_position=_point(u.service_xyz_m),
+                                en_route=u.en_route, reason=u.reason or '') for u in plan.users]
+    return msg
+
+
+def msg_to_plan(msg: PlanMsg) -> Plan:
+    """Convert a Plan message to the core type."""
+    link = LinkBudget(**{k: getattr(msg.link, k) for k in to_mapping(LinkBudget())})
+    users = []
+    for u in msg.users:
+        sp = u.service_position
+        users.append(PlannedUser(
+            user_id=u.id, w=u.priority, position_m=(u.position.x, u.position.y, u.position.z),
+            d_max_m=u.d_max_m, served=u.served, t_s=u.t_s if u.served else None,
+            service_xyz_m=(sp.x, sp.y, sp.z) if u.served else None, reason=u.reason or None,
+            en_route=u.en_route))
+    return Plan(origin=GeodeticOrigin(msg.origin_latitude_deg, msg.origin_longitude_deg,
+                                      msg.origin_altitude_m),
+                altitude_m=msg.altitude_m, speed_mps=msg.speed_mps, t_max_s=msg.t_max_s,
+                iw=msg.iw, station_m=(msg.station.x, msg.station.y, msg.station.z), link=link,
+                waypoints=tuple(Waypoint(w.position.x, w.position.y, w.position.z, w.t_s,
+                                         tuple(w.serves)) for w in msg.waypoints),
+                users=tuple(users), objective=msg.objective, mission_time_s=msg.mission_time_s,
+                feasible=msg.feasible, method=msg.method, seed=msg.seed)
+
+
+def plan_to_path(plan: Plan, stamp: Time) -> Path:
+    """Return the plan's waypoints as a nav_msgs/Path (identity orientations)."""
+    header = _header(stamp)
+    return Path(header=header, poses=[
+        PoseStamped(header=header, pose=Pose(position=Point(x=w.x_m, y=w.y_m, z=w.z_m),
+                                             orientation=Quaternion(w=1.0)))
+        for w in plan.waypoints])

@@ -1,0 +1,51 @@
+"""``map_server``: load a map file and publish its obstacles as cuboids on ``obstacles``."""
+
+from rcl_interfaces.msg import ParameterDescriptor
+from rclpy.node import Node
+from uav_planner_msgs.msg import ObstacleMap as ObstacleMapMsg
+
+from .conversions import obstacle_map_to_msg
+from .node_main import run_node
+from .params import config_from_node, declare_config
+from .qos import LATCHED
+from ..core.config import Config
+from ..core.frames import GeodeticOrigin
+from ..core.maps import default_map_path, load_map
+
+
+class MapServer(Node):
+    """
+    Publish the obstacles of one map file (latched).
+
+    Parameters (ROS): ``map_file`` (read only; empty: the embedded Helsinki extract),
+    ``buildings.*`` (height rules) and ``origin.*`` (NaN: the map's centre).
+
+    Raises
+    ------
+    MapLoadError
+        If the map cannot be read (the node does not start).
+
+    """
+
+    def __init__(self, config: Config = Config(), map_file: str = '', **kwargs) -> None:
+        super().__init__('map_server', **kwargs)
+        self.declare_parameter('map_file', map_file, ParameterDescriptor(
+            description='map file (.osm.pbf, .osm, .geojson); empty: embedded Helsinki extract',
+            read_only=True))
+        names = declare_config(self, config, ['buildings', 'origin'])
+        cfg = config_from_node(self, names, config)
+        path = self.get_parameter('map_file').value or str(default_map_path())
+        origin = None
+        if cfg.origin.lat_deg is not None:
+            origin = GeodeticOrigin(cfg.origin.lat_deg, cfg.origin.lon_deg, cfg.origin.alt_m)
+        self.obstacle_map = load_map(path, cfg.buildings, origin)
+        self._pub = self.create_publisher(ObstacleMapMsg, 'obstacles', LATCHED)
+        self._pub.publish(obstacle_map_to_msg(self.obstacle_map, self.get_clock().now().to_msg()))
+        self.get_logger().info(
+            f'{path}: {len(self.obstacle_map.cuboids)} cuboids, origin '
+            f'{self.obstacle_map.origin.lat_deg:.6f}, {self.obstacle_map.origin.lon_deg:.6f}')
+
+
+def main(args=None) -> int:
+    """Run the map_server node."""
+    return run_node(MapServer, args)

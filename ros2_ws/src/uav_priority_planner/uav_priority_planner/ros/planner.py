@@ -1,0 +1,140 @@
+"""``planner``: service areas (Alg. 3) and the Algorithm 6 tour, on request (``plan_mission``)."""
+
+import dataclasses
+import math
+import time
+from typing import Optional
+
+from nav_msgs.msg import Path
+from rcl_interfaces.msg import ParameterDescriptor
+from rclpy.action import ActionServer
+from rclpy.callback_groups import ReentrantCallbackGroup
+from rclpy.node import Node
+from uav_planner_msgs.action import PlanMission
+from uav_planner_msgs.msg import GroundUserArray, ObstacleMap as ObstacleMapMsg, Plan as PlanMsg
+
+from .conversions import msg_to_obstacle_map, plan_to_msg, plan_to_path, user_msg_to_core
+from .node_main import run_node
+from .params import config_from_node, declare_config, validate_on_set
+from .qos import LATCHED
+from ..core.config import Config, load_config, METHODS
+from ..core.errors import InvalidInputError
+from ..core.planning import plan_mission
+
+#: Config sections that are parameters of this node.
+SECTIONS = ('uav', 'station', 'link', 'service_area', 'planner')
+#: Least time between two optimization feedback messages [s].
+FEEDBACK_PERIOD_S = 0.2
+#: How long a goal waits for the first obstacle map and users [s].
+INPUT_WAIT_S = 3.0
+
+
+class Planner(Node):
+    """
+    Plan missions over the latest ``obstacles`` and ``users``; publish ``plan`` and ``path``.
+
+    Every parameter of the problem is a ROS parameter named by its config key
+    (``uav.speed_mps``, ``planner.iw``, ...; NaN means "derived", as null in the YAML).
+    """
+
+    def __init__(self, config: Optional[Config] = None, **kwargs) -> None:
+        super().__init__('planner', **kwargs)
+        self.declare_parameter('config_file', '', ParameterDescriptor(
+            description='YAML config giving the defaults of the parameters below; empty: the '
+            'built-in defaults (ignored when the config is passed in by bringup)',
+            read_only=True))
+        if config is None:
+            config = load_config(self.get_parameter('config_file').value or None)
+        self._base = config
+        self._names = declare_config(self, config, SECTIONS)
+        config_from_node(self, self._names, config)  # fail early on bad overrides
+        validate_on_set(self, self._names, lambda: self._base)
+        self._map = None
+        self._users = []
+        self.create_subscription(ObstacleMapMsg, 'obstacles', self._on_obstacles, LATCHED)
+        self.create_subscription(GroundUserArray, 'users', self._on_users, LATCHED)
+        self._plan_pub = self.create_publisher(PlanMsg, 'plan', LATCHED)
+        self._path_pub = self.create_publisher(Path, 'path', LATCHED)
+        self._action = ActionServer(self, PlanMission, 'plan_mission', self._execute,
+                                    callback_group=ReentrantCallbackGroup())
+
+    def _on_obstacles(self, msg: ObstacleMapMsg) -> None:
+        try:
+            self._map = msg_to_obstacle_map(msg)
+        except InvalidInputError as err:
+            self.get_logger().error(f'obstacles: ignoring an invalid map: {err}')
+            return
+        self.get_logger().info(f'obstacle map: {len(self._map.cuboids)} cuboids')
+
+    def _on_users(self, msg: GroundUserArray) -> None:
+        users = []
+        for u in msg.users:
+            try:
+                users.append(user_msg_to_core(u))
+            except InvalidInputError as err:
+                self.get_logger().error(f'users: ignoring {u.id!r}: {err}')
+        self._users = users
+
+    def _execute(self, goal_handle):
+        t0 = time.monotonic()
+        req = goal_handle.request
+        result = PlanMission.Result()
+        # A goal may arrive right after start-up, before the latched inputs: wait a little.
+        while ((self._map is None or not self._users)
+               and time.monotonic() - t0 < INPUT_WAIT_S):
+            time.sleep(0.05)
+        obstacle_map, users = self._map, list(self._users)
+
+        def fail(code: int, message: str):
+            result.error_code, result.error_msg = code, message
+            self.get_logger().error(f'plan_mission: {message}')
+            goal_handle.abort()
+            return result
+
+        if obstacle_map is None:
+            return fail(PlanMission.Result.ERROR_NO_MAP, 'no obstacle map received yet')
+        if not users:
+            return fail(PlanMission.Result.ERROR_NO_USERS, 'no users registered')
+        try:
+            cfg = config_from_node(self, self._names, self._base)
+            method = req.method or cfg.planner.method
+            if method not in METHODS:
+                raise InvalidInputError(f'unknown method {method!r} (known: {METHODS})')
+            limit = req.time_limit_s if req.time_limit_s > 0.0 else cfg.planner.time_limit_s
+            cfg = dataclasses.replace(cfg, planner=dataclasses.replace(
+                cfg.planner, method=method, time_limit_s=limit))
+        except InvalidInputError as err:
+            return fail(PlanMission.Result.ERROR_INVALID_INPUT, str(err))
+        last = [0.0]
+
+        def progress(stage, it, total, best, _elapsed):
+            now = time.monotonic()
+            if stage == 'optimizing' and it < total and now - last[0] < FEEDBACK_PERIOD_S:
+                return
+            last[0] = now
+            goal_handle.publish_feedback(PlanMission.Feedback(
+                stage=stage, iteration=it, iterations_total=total,
+                best_objective=best if math.isfinite(best) else math.nan,
+                elapsed_s=now - t0))
+
+        try:
+            outcome = plan_mission(obstacle_map, users, cfg, progress)
+        except InvalidInputError as err:
+            return fail(PlanMission.Result.ERROR_INVALID_INPUT, str(err))
+        if outcome.plan is None:
+            return fail(PlanMission.Result.ERROR_INFEASIBLE, outcome.message)
+        stamp = self.get_clock().now().to_msg()
+        result.plan = plan_to_msg(outcome.plan, stamp)
+        self._plan_pub.publish(result.plan)
+        self._path_pub.publish(plan_to_path(outcome.plan, stamp))
+        result.error_msg = outcome.message
+        if not outcome.plan.feasible:
+            result.error_code = PlanMission.Result.ERROR_INFEASIBLE
+        self.get_logger().info(f'plan_mission: {outcome.status}: {outcome.message}')
+        goal_handle.succeed()
+        return result
+
+
+def main(args=None) -> int:
+    """Run the planner node."""
+    return run_node(Planner, args)
