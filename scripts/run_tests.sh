@@ -1,7 +1,7 @@
 #!/usr/bin/env bash
 # Run every test (package unit tests and repo-level tests) in the built environment.
 # pytest's exit code 5 (no test collected) counts as a failure.
-set -uo pipefail
+set -o pipefail
 root=$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)
 cd "$root" || exit 1
 # shellcheck disable=SC1091

@@ -12,7 +12,8 @@ file is written at start (no mission yet) and rewritten atomically at every arri
 
 Run as ``python -m uav_priority_planner.mavlink.sim_vehicle --url udpin://127.0.0.1:14540
 --out received.json``; it prints one line per mission and exits 0 once ``--missions``
-missions were accepted, 1 if ``--duration-s`` passes first, 2 if the URL cannot be used.
+missions were accepted, 1 if ``--duration-s`` passes first, 2 if the URL or the output
+file cannot be used.
 """
 
 import argparse
@@ -81,7 +82,7 @@ def run_vehicle(url: str, out_path: str, duration_s: float, expect_missions: int
     -------
     int
         0 once ``expect_missions`` missions were accepted, 1 if time ran out first, 2 if
-        the arguments or the URL are invalid.
+        the arguments or the URL are invalid or ``out_path`` cannot be written.
 
     """
     if not (isinstance(duration_s, (int, float)) and 0.0 < duration_s < math.inf):
@@ -116,7 +117,11 @@ def run_vehicle(url: str, out_path: str, duration_s: float, expect_missions: int
         server = MissionRawServer(mavsdk.server_component())
         server.subscribe_incoming_mission(on_mission)
         record = {'format_version': RECEIVED_FORMAT_VERSION, 'url': url, 'missions': []}
-        _write_atomically(out_path, record)
+        try:
+            _write_atomically(out_path, record)
+        except OSError as err:
+            print(f'vehicle: cannot write {out_path!r}: {err}', file=sys.stderr, flush=True)
+            return 2
         print(f'vehicle: listening on {url}', flush=True)
         accepted = 0
         while accepted < expect_missions:

@@ -1,5 +1,7 @@
 """``mavlink_bridge``: turn the latest ``plan`` into a MAVLink mission and upload it."""
 
+import math
+
 from rcl_interfaces.msg import FloatingPointRange, ParameterDescriptor
 from rclpy.callback_groups import MutuallyExclusiveCallbackGroup
 from rclpy.node import Node
@@ -64,6 +66,10 @@ class MavlinkBridge(Node):
         except InvalidInputError as err:
             response.error_code = UploadMission.Response.ERROR_INVALID_PLAN
             response.error_msg = str(err)
+            return response
+        if not math.isfinite(request.timeout_s):
+            response.error_code = UploadMission.Response.ERROR_INVALID_INPUT
+            response.error_msg = f'timeout_s must be finite, got {request.timeout_s}'
             return response
         url = request.url or self.get_parameter('vehicle_url').value
         timeout = (request.timeout_s if request.timeout_s > 0.0
