@@ -1,0 +1,138 @@
+"""Optimizer: exact DP against brute force; Algorithm 6 plans checked independently."""
+
+import dataclasses
+import itertools
+
+import numpy as np
+from plan_oracle import check_plan
+import pytest
+import shapely
+
+from uav_priority_planner.core.config import load_config
+from uav_priority_planner.core.errors import InvalidInputError
+from uav_priority_planner.core.frames import GeodeticOrigin
+from uav_priority_planner.core.obstacles import CuboidSet, ObstacleMap
+from uav_priority_planner.core.optimize.latency_dp import (min_weighted_latency_order,
+                                                           travel_times_s, weighted_latency)
+from uav_priority_planner.core.planning import plan_mission
+from uav_priority_planner.core.service_area import GroundUser
+
+
+@pytest.mark.parametrize('n', [1, 2, 3, 5, 7])
+def test_dp_matches_brute_force(n):
+    rng = np.random.default_rng(n)
+    for _ in range(8):
+        pts = np.column_stack([rng.uniform(-500, 500, (n, 2)), np.full(n, 80.0)])
+        times = travel_times_s([0.0, 0.0, 80.0], pts, 5.0)
+        w = rng.uniform(0.01, 1.0, n) ** 2
+        order, objective = min_weighted_latency_order(times, w)
+        brute = min(weighted_latency(p, times, w) for p in itertools.permutations(range(n)))
+        assert sorted(order) == list(range(n))
+        assert objective == pytest.approx(brute, rel=1e-12)
+        assert weighted_latency(order, times, w) == pytest.approx(objective, rel=1e-12)
+
+
+def test_weighted_latency_by_hand():
+    # Depot at 0, points at x = 10 and x = 30 (speed 1): order (0, 1) -> t = 10, 30.
+    pts = np.array([[10.0, 0, 0], [30.0, 0, 0]])
+    times = travel_times_s([0, 0, 0], pts, 1.0)
+    assert weighted_latency([0, 1], times, [1.0, 2.0]) == pytest.approx(10 + 60)
+    assert weighted_latency([1, 0], times, [1.0, 2.0]) == pytest.approx(50 + 60)
+    assert min_weighted_latency_order(times, [1.0, 2.0]) == ([0, 1], pytest.approx(70.0))
+    with pytest.raises(InvalidInputError):
+        travel_times_s([0, 0, 0], pts, 0.0)
+
+
+def scene(seed=3, n_boxes=60, n_users=8):
+    """Return (map, users): random boxes and users on open ground."""
+    rng = np.random.default_rng(seed)
+    cub = CuboidSet(rng.uniform(-400, 400, (n_boxes, 2)), rng.uniform(10, 40, n_boxes),
+                    rng.uniform(10, 40, n_boxes), rng.uniform(-1, 1, n_boxes),
+                    np.zeros(n_boxes), rng.uniform(5, 60, n_boxes))
+    fps = cub.footprints()
+    users = []
+    while len(users) < n_users:
+        x, y = rng.uniform(-380, 380, 2)
+        if not any(f.buffer(2.0).contains_properly(shapely.Point(x, y))
+                   for f in fps):
+            users.append(GroundUser(f'u{len(users)}', float(x), float(y), 0.0,
+                                    float(1 - rng.random())))
+    return ObstacleMap(GeodeticOrigin(25.32, 51.53, 0.0), cub, 'synthetic'), users
+
+
+def config(**planner):
+    return load_config(None, {'planner.iterations': 40, 'service_area.grid_spacing_m': 10.0,
+                              **{f'planner.{k}': v for k, v in planner.items()}})
+
+
+def test_alg6_plan_passes_the_independent_checker():
+    obstacle_map, users = scene()
+    result = plan_mission(obstacle_map, users, config())
+    assert result.success and result.plan is not None
+    plan = result.plan
+    check_plan(plan, obstacle_map.cuboids, users)
+    assert plan.feasible and all(u.served for u in plan.users)
+    assert plan.altitude_m == pytest.approx(obstacle_map.tallest_m() + 10.0)
+    assert plan.waypoints[1].z_m == plan.altitude_m        # climbs vertically first
+
+
+def test_alg6_serves_some_low_priority_users_en_route_and_is_deterministic():
+    obstacle_map, users = scene(seed=5, n_users=10)
+    a = plan_mission(obstacle_map, users, config(seed=4, iterations=60)).plan
+    b = plan_mission(obstacle_map, users, config(seed=4, iterations=60)).plan
+    assert a.to_json_dict()['waypoints'] == b.to_json_dict()['waypoints']
+    assert a.objective == b.objective
+    check_plan(a, obstacle_map.cuboids, users)
+    en_route = [u for u in a.users if u.en_route]
+    # En-route users are drawn only from the lower-priority half.
+    median = sorted(u.w for u in users)[len(users) // 2 - 1]
+    assert all(u.w <= median for u in en_route)
+
+
+def test_users_without_service_area_are_reported_not_planned():
+    obstacle_map, users = scene()
+    c = obstacle_map.cuboids
+    inside = GroundUser('indoor', float(c.center_xy_m[0, 0]), float(c.center_xy_m[0, 1]), 1.0,
+                        0.9)
+    result = plan_mission(obstacle_map, users + [inside], config())
+    plan = result.plan
+    (pu,) = [u for u in plan.users if u.user_id == 'indoor']
+    assert not pu.served and 'inside obstacle' in pu.reason
+    assert all('indoor' not in w.serves for w in plan.waypoints)
+    assert plan.feasible                        # every user that can be served is served
+    assert 'indoor' in result.message
+    check_plan(plan, obstacle_map.cuboids, users + [inside])
+
+
+def test_energy_budget_too_small_is_reported_infeasible():
+    obstacle_map, users = scene()
+    cfg = config()
+    cfg = dataclasses.replace(cfg, uav=dataclasses.replace(cfg.uav, t_max_s=60.0))
+    result = plan_mission(obstacle_map, users, cfg)
+    assert result.status == 'infeasible'
+    assert not result.plan.feasible
+    assert result.plan.mission_time_s > 60.0
+    assert 'exceeds t_max' in result.message
+
+
+def test_duplicate_ids_and_station_above_altitude_are_rejected():
+    obstacle_map, users = scene()
+    with pytest.raises(InvalidInputError, match='duplicate user id'):
+        plan_mission(obstacle_map, users + [users[0]], config())
+    cfg = load_config(None, {'station.z_m': 500.0, 'uav.altitude_m': 100.0})
+    with pytest.raises(InvalidInputError, match='not below the flight altitude'):
+        plan_mission(obstacle_map, users, cfg)
+
+
+def test_objective_trades_time_for_priority():
+    # For fixed points, the I_w = 0 order minimizes the plain sum of service times, and the
+    # I_w = 4 order serves the weights earlier: each is optimal for its own objective.
+    rng = np.random.default_rng(21)
+    for _ in range(20):
+        pts = np.column_stack([rng.uniform(-500, 500, (7, 2)), np.full(7, 80.0)])
+        times = travel_times_s([0.0, 0.0, 80.0], pts, 5.0)
+        w = rng.uniform(0.05, 1.0, 7)
+        o0, _ = min_weighted_latency_order(times, w ** 0)
+        o4, _ = min_weighted_latency_order(times, w ** 4)
+        assert weighted_latency(o0, times, w ** 0) <= weighted_latency(o4, times, w ** 0) + 1e-9
+        assert weighted_latency(o4, times, w ** 4) <= weighted_latency(o0, times, w ** 4) + 1e-9
