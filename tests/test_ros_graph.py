@@ -1,0 +1,179 @@
+"""
+The main job through ROS, end to end: the four nodes, a MAVSDK vehicle, and a rosbag2 bag.
+
+One graph (in this process, its own context and ROS domain) serves all tests here. The
+flow registers users, asks for a plan, uploads it; the vehicle's received items are compared
+with what the bridge builds from the plan, and the recorded bag with what was published.
+"""
+
+import json
+import math
+import pathlib
+import time
+
+from conftest import next_domain_id
+from nav_msgs.msg import Path
+from plan_oracle import check_plan
+import pytest
+import rclpy
+from rclpy.context import Context
+from rosbags.rosbag2 import Reader
+from uav_planner_msgs.msg import GroundUser as GroundUserMsg, GroundUserArray, ObstacleMap, Plan
+from uav_planner_msgs.srv import RegisterUsers, UploadMission
+
+from uav_priority_planner.core.config import load_config
+from uav_priority_planner.core.maps import default_map_path, load_map
+from uav_priority_planner.core.mission import items_from_dicts, mission_items_from_plan
+from uav_priority_planner.core.scenario import random_users, roof_station_xy
+from uav_priority_planner.demo import free_udp_port, start_vehicle
+from uav_priority_planner.ros.bringup import Graph
+from uav_priority_planner.ros.client import PlannerClient
+from uav_priority_planner.ros.conversions import msg_to_plan
+from uav_priority_planner.ros.qos import LATCHED
+from uav_priority_planner.ros.recorder import BagRecorder
+
+pytestmark = pytest.mark.ros
+
+N_USERS = 6
+
+
+@pytest.fixture(scope='module')
+def world(tmp_path_factory):
+    """Start vehicle, graph, client and recorder; run the flow once; yield what happened."""
+    tmp = tmp_path_factory.mktemp('graph')
+    map_path = str(default_map_path())
+    base = load_config(None, {'planner.iterations': 30})
+    obstacle_map = load_map(map_path, base.buildings)
+    users = random_users(obstacle_map, N_USERS, seed=3)
+    sx, sy = roof_station_xy(obstacle_map)
+    config = load_config(None, {'planner.iterations': 30, 'station.x_m': sx, 'station.y_m': sy})
+    port = free_udp_port()
+    received = tmp / 'received.json'
+    vehicle = start_vehicle(port, received, duration_s=120.0)
+    context = Context()
+    rclpy.init(context=context, domain_id=next_domain_id())
+    graph = client = recorder = None
+    try:
+        graph = Graph(config, map_path, f'udpout:127.0.0.1:{port}', context)
+        client = PlannerClient(context, 'test_client')
+        recorder = BagRecorder(client.node, tmp / 'bag', {
+            'obstacles': (ObstacleMap, LATCHED), 'users': (GroundUserArray, LATCHED),
+            'plan': (Plan, LATCHED), 'path': (Path, LATCHED)})
+        client.wait_for_services()
+        reply = client.register(users)
+        client.wait_for_users(N_USERS)
+        feedback = []
+        status, result = client.plan(on_feedback=feedback.append)
+        upload = client.upload()
+        vehicle.wait(timeout=15.0)
+        # Let the recorder take the latched plan and path before the bag is closed.
+        deadline = time.monotonic() + 5.0
+        while time.monotonic() < deadline and min(recorder.counts.values()) == 0:
+            client.executor.spin_once(timeout_sec=0.1)
+        recorder.close()
+        yield {'obstacle_map': obstacle_map, 'users': users, 'reply': reply, 'status': status,
+               'result': result, 'upload': upload, 'feedback': feedback, 'received': received,
+               'client': client, 'recorder': recorder, 'bag': tmp / 'bag'}
+    finally:
+        if recorder is not None:
+            recorder.close()
+        if client is not None:
+            client.destroy()
+        if graph is not None:
+            graph.destroy()
+        rclpy.try_shutdown(context=context)
+        if vehicle.poll() is None:
+            vehicle.kill()
+        vehicle.wait()
+
+
+def test_plan_is_made_valid_and_streamed(world):
+    assert world['reply'].accepted == N_USERS and world['reply'].error_code == 0
+    result = world['result']
+    assert result.error_code == 0, result.error_msg
+    plan = msg_to_plan(result.plan)
+    assert len(plan.users) == N_USERS and all(u.served for u in plan.users)
+    check_plan(plan, world['obstacle_map'].cuboids, world['users'])
+    stages = [fb.stage for fb in world['feedback']]
+    assert 'service_areas' in stages and stages[-1] == 'optimizing'
+    assert world['feedback'][-1].iteration == world['feedback'][-1].iterations_total == 30
+
+
+def test_vehicle_received_exactly_the_items_the_bridge_sent(world):
+    upload = world['upload']
+    assert upload.success, upload.error_msg
+    sent = mission_items_from_plan(msg_to_plan(world['result'].plan))
+    record = json.loads(pathlib.Path(world['received']).read_text())
+    (mission,) = record['missions']
+    assert mission['result'] == 'SUCCESS'
+    got = items_from_dicts(mission['items'])
+    assert upload.items_sent == len(sent) == len(got)
+    assert all(a.same_as(b) for a, b in zip(sent, got))
+
+
+def test_bag_holds_what_was_published(world):
+    store = world['recorder'].typestore
+    with Reader(world['bag']) as reader:
+        topics = {c.topic: c.msgtype for c in reader.connections}
+        assert topics == {'obstacles': 'uav_planner_msgs/msg/ObstacleMap',
+                          'users': 'uav_planner_msgs/msg/GroundUserArray',
+                          'plan': 'uav_planner_msgs/msg/Plan', 'path': 'nav_msgs/msg/Path'}
+        msgs = {}
+        for conn, _, raw in reader.messages():
+            msgs.setdefault(conn.topic, []).append(store.deserialize_cdr(raw, conn.msgtype))
+    assert len(msgs['obstacles']) == 1
+    assert len(msgs['obstacles'][0].cuboids) == len(world['obstacle_map'].cuboids)
+    assert [u.id for u in msgs['users'][-1].users] == sorted(u.user_id for u in world['users'])
+    plan = world['result'].plan
+    (bag_plan,) = msgs['plan']
+    assert bag_plan.objective == plan.objective and bag_plan.feasible == plan.feasible
+    assert [(w.position.x, w.position.y, w.position.z, w.t_s) for w in bag_plan.waypoints] == \
+        [(w.position.x, w.position.y, w.position.z, w.t_s) for w in plan.waypoints]
+    (path,) = msgs['path']
+    assert [(p.pose.position.x, p.pose.position.y) for p in path.poses] == \
+        [(w.position.x, w.position.y) for w in plan.waypoints]
+
+
+def _user(uid, x=0.0, y=0.0, z=0.0, w=0.5):
+    msg = GroundUserMsg(id=uid, priority=w)
+    msg.position.x, msg.position.y, msg.position.z = x, y, z
+    return msg
+
+
+@pytest.mark.parametrize('bad,reason', [
+    (_user('nan', x=math.nan), 'x_m must be finite'),
+    (_user('w0', w=0.0), r'priority w must be in (0, 1]'),
+    (_user('w15', w=1.5), r'priority w must be in (0, 1]'),
+    (_user(''), 'non-empty'),
+])
+def test_bad_user_is_rejected_and_changes_nothing(world, bad, reason):
+    client = world['client']
+    before = [(u.id, u.priority) for u in client.wait_for_users(N_USERS).users]
+    reply = client.register([bad])
+    assert reply.accepted == 0
+    assert reply.error_code == RegisterUsers.Response.ERROR_INVALID_INPUT
+    assert reason in reply.rejection_reasons[0] and reason in reply.error_msg
+    for _ in range(5):
+        client.executor.spin_once(timeout_sec=0.1)
+    assert [(u.id, u.priority) for u in client.users_msg.users] == before
+
+
+def test_unreachable_vehicle_fails_within_bound(world):
+    client = world['client']
+    t0 = time.monotonic()
+    reply = client.upload(url=f'udpout:127.0.0.1:{free_udp_port()}', timeout_s=5.0)
+    elapsed = time.monotonic() - t0
+    assert not reply.success
+    assert reply.error_code == UploadMission.Response.ERROR_NO_VEHICLE
+    assert 'no heartbeat' in reply.error_msg
+    assert elapsed < 3.0 + 3.0     # heartbeat_timeout_s (3 s) plus slack
+    reply = client.upload(timeout_s=math.inf)
+    assert reply.error_code == UploadMission.Response.ERROR_INVALID_INPUT
+
+
+def test_mixed_batch_stores_the_valid_entries_only(world):
+    client = world['client']
+    reply = client.register([_user('ok', x=5.0, w=0.3), _user('bad', w=2.0)])
+    assert reply.accepted == 1 and reply.rejected_ids == ['bad']
+    users = client.wait_for_users(N_USERS + 1)
+    assert 'ok' in [u.id for u in users.users] and 'bad' not in [u.id for u in users.users]
