@@ -15,8 +15,7 @@ from conftest import next_domain_id
 from nav_msgs.msg import Path
 from plan_oracle import check_plan
 import pytest
-import rclpy
-from rclpy.context import Context
+from rclpy.parameter import Parameter
 from rosbags.rosbag2 import Reader
 from uav_planner_msgs.msg import GroundUser as GroundUserMsg, GroundUserArray, ObstacleMap, Plan
 from uav_planner_msgs.srv import RegisterUsers, UploadMission
@@ -26,8 +25,7 @@ from uav_priority_planner.core.maps import default_map_path, load_map
 from uav_priority_planner.core.mission import items_from_dicts, mission_items_from_plan
 from uav_priority_planner.core.scenario import random_users, roof_station_xy
 from uav_priority_planner.demo import free_udp_port, start_vehicle
-from uav_priority_planner.ros.bringup import Graph
-from uav_priority_planner.ros.client import PlannerClient
+from uav_priority_planner.ros.bringup import graph_session
 from uav_priority_planner.ros.conversions import msg_to_plan
 from uav_priority_planner.ros.qos import LATCHED
 from uav_priority_planner.ros.recorder import BagRecorder
@@ -50,38 +48,32 @@ def world(tmp_path_factory):
     port = free_udp_port()
     received = tmp / 'received.json'
     vehicle = start_vehicle(port, received, duration_s=120.0)
-    context = Context()
-    rclpy.init(context=context, domain_id=next_domain_id())
-    graph = client = recorder = None
+    recorder = None
     try:
-        graph = Graph(config, map_path, f'udpout:127.0.0.1:{port}', context)
-        client = PlannerClient(context, 'test_client')
-        recorder = BagRecorder(client.node, tmp / 'bag', {
-            'obstacles': (ObstacleMap, LATCHED), 'users': (GroundUserArray, LATCHED),
-            'plan': (Plan, LATCHED), 'path': (Path, LATCHED)})
-        client.wait_for_services()
-        reply = client.register(users)
-        client.wait_for_users(N_USERS)
-        feedback = []
-        status, result = client.plan(on_feedback=feedback.append)
-        upload = client.upload()
-        vehicle.wait(timeout=15.0)
-        # Let the recorder take the latched plan and path before the bag is closed.
-        deadline = time.monotonic() + 5.0
-        while time.monotonic() < deadline and min(recorder.counts.values()) == 0:
-            client.executor.spin_once(timeout_sec=0.1)
-        recorder.close()
-        yield {'obstacle_map': obstacle_map, 'users': users, 'reply': reply, 'status': status,
-               'result': result, 'upload': upload, 'feedback': feedback, 'received': received,
-               'client': client, 'recorder': recorder, 'bag': tmp / 'bag'}
+        with graph_session(config, map_path, f'udpout:127.0.0.1:{port}', next_domain_id(),
+                           'test_client') as (graph, client):
+            recorder = BagRecorder(client.node, tmp / 'bag', {
+                'obstacles': (ObstacleMap, LATCHED), 'users': (GroundUserArray, LATCHED),
+                'plan': (Plan, LATCHED), 'path': (Path, LATCHED)})
+            client.wait_for_services()
+            reply = client.register(users)
+            client.wait_for_users(N_USERS)
+            feedback = []
+            status, result = client.plan(on_feedback=feedback.append)
+            upload = client.upload()
+            vehicle.wait(timeout=15.0)
+            # Let the recorder take the latched plan and path before the bag is closed.
+            deadline = time.monotonic() + 5.0
+            while time.monotonic() < deadline and min(recorder.counts.values()) == 0:
+                client.executor.spin_once(timeout_sec=0.1)
+            recorder.close()
+            yield {'obstacle_map': obstacle_map, 'users': users, 'reply': reply,
+                   'status': status, 'result': result, 'upload': upload, 'feedback': feedback,
+                   'received': received, 'client': client, 'graph': graph,
+                   'recorder': recorder, 'bag': tmp / 'bag'}
     finally:
         if recorder is not None:
             recorder.close()
-        if client is not None:
-            client.destroy()
-        if graph is not None:
-            graph.destroy()
-        rclpy.try_shutdown(context=context)
         if vehicle.poll() is None:
             vehicle.kill()
         vehicle.wait()
@@ -177,3 +169,13 @@ def test_mixed_batch_stores_the_valid_entries_only(world):
     assert reply.accepted == 1 and reply.rejected_ids == ['bad']
     users = client.wait_for_users(N_USERS + 1)
     assert 'ok' in [u.id for u in users.users] and 'bad' not in [u.id for u in users.users]
+
+
+def test_planner_rejects_a_bad_parameter_and_keeps_the_old_value(world):
+    planner = next(n for n in world['graph'].nodes if n.get_name() == 'planner')
+    (outcome,) = planner.set_parameters([Parameter('uav.speed_mps', value=-1.0)])
+    assert not outcome.successful and 'uav.speed_mps must be > 0' in outcome.reason
+    assert planner.get_parameter('uav.speed_mps').value == 5.0
+    (outcome,) = planner.set_parameters([Parameter('planner.iw', value=4.0)])
+    assert outcome.successful
+    assert planner.get_parameter('planner.iw').value == 4.0

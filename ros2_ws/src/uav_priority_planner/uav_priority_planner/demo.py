@@ -18,9 +18,6 @@ import subprocess
 import sys
 import time
 
-import rclpy
-from rclpy.context import Context
-
 from .core.config import load_config
 from .core.geometry.los import LosIndex
 from .core.maps import default_map_path, load_map
@@ -29,8 +26,7 @@ from .core.plan import plan_summary
 from .core.scenario import random_users, roof_station_xy
 from .core.service_area import service_area_grid
 from .core.users_io import write_users_csv
-from .ros.bringup import Graph
-from .ros.client import PlannerClient
+from .ros.bringup import graph_session
 from .ros.conversions import msg_to_plan
 
 
@@ -74,52 +70,16 @@ def run_demo(out_dir: str, n_users: int = 12, seed: int = 0) -> int:
     vehicle = start_vehicle(port, received_path)
     os.environ.setdefault('ROS_AUTOMATIC_DISCOVERY_RANGE', 'LOCALHOST')
     domain = int(os.environ.get('ROS_DOMAIN_ID', random.randint(1, 100)))
-    context = Context()
-    rclpy.init(context=context, domain_id=domain)
-    graph = client = None
     try:
-        graph = Graph(config, map_path, f'udpout:127.0.0.1:{port}', context)
-        client = PlannerClient(context, 'demo_client')
-        client.wait_for_services()
-        reply = client.register(users)
-        client.wait_for_users(len(users))
-        print(f'[demo] registered {reply.accepted} users (ROS domain {domain})', flush=True)
-
-        def on_feedback(fb):
-            if fb.stage == 'optimizing' and fb.iteration in (1, fb.iterations_total) or (
-                    fb.stage == 'service_areas' and fb.iteration == fb.iterations_total):
-                print(f'[demo] plan_mission: {fb.stage} {fb.iteration}/{fb.iterations_total}, '
-                      f'best objective {fb.best_objective:.1f} s, {fb.elapsed_s:.1f} s',
-                      flush=True)
-
-        _, result = client.plan(on_feedback=on_feedback)
-        if not result.plan.waypoints:
-            print(f'[demo] planning failed: {result.error_msg}', file=sys.stderr)
-            return 1
-        plan = msg_to_plan(result.plan)
-        upload = client.upload()
-        print(f'[demo] upload_mission: success={upload.success}, {upload.items_sent} items: '
-              f'{upload.error_msg}', flush=True)
-        if not upload.success:
-            return 1
-        vehicle.wait(timeout=10.0)
-        sent = mission_items_from_plan(plan)
-        got = items_from_dicts(json.loads(received_path.read_text())['missions'][0]['items'])
-        same = len(sent) == len(got) and all(a.same_as(b) for a, b in zip(sent, got))
-        print(f'[demo] vehicle (MAVSDK MissionRawServer) received {len(got)} items; identical to '
-              f'the {len(sent)} sent: {"yes" if same else "NO"}')
-        for item in got:
-            print(f'         seq {item.seq:2d} cmd {item.command:3d} frame {item.frame} '
-                  f'lat {item.x / 1e7:.7f} lon {item.y / 1e7:.7f} alt {item.z:6.1f} m')
+        with graph_session(config, map_path, f'udpout:127.0.0.1:{port}', domain,
+                           'demo_client') as (_, client):
+            same, plan = _run_session(client, users, domain, vehicle, received_path)
     finally:
-        if client is not None:
-            client.destroy()
-        if graph is not None:
-            graph.destroy()
-        rclpy.try_shutdown(context=context)
         if vehicle.poll() is None:
             vehicle.kill()
         vehicle.wait()
+    if plan is None:
+        return 1
     plan.write_json(out / 'plan.json')
     los = LosIndex(obstacle_map.cuboids)
     areas = [service_area_grid(u, config.link, plan.altitude_m, config.service_area.grid_spacing_m,
@@ -131,3 +91,39 @@ def run_demo(out_dir: str, n_users: int = 12, seed: int = 0) -> int:
     print(f'[demo] wrote {out / "plan.json"}, {out / "plan.png"}, {out / "users.csv"}, '
           f'{out / "scenario.yaml"}, {received_path} in {time.monotonic() - t0:.1f} s')
     return 0 if same and plan.feasible else 1
+
+
+def _run_session(client, users, domain, vehicle, received_path):
+    """Register, plan, upload; return (vehicle holds what was sent, core plan or None)."""
+    client.wait_for_services()
+    reply = client.register(users)
+    client.wait_for_users(len(users))
+    print(f'[demo] registered {reply.accepted} users (ROS domain {domain})', flush=True)
+
+    def on_feedback(fb):
+        if fb.stage == 'optimizing' and fb.iteration in (1, fb.iterations_total) or (
+                fb.stage == 'service_areas' and fb.iteration == fb.iterations_total):
+            print(f'[demo] plan_mission: {fb.stage} {fb.iteration}/{fb.iterations_total}, '
+                  f'best objective {fb.best_objective:.1f} s, {fb.elapsed_s:.1f} s',
+                  flush=True)
+
+    _, result = client.plan(on_feedback=on_feedback)
+    if not result.plan.waypoints:
+        print(f'[demo] planning failed: {result.error_msg}', file=sys.stderr)
+        return False, None
+    plan = msg_to_plan(result.plan)
+    upload = client.upload()
+    print(f'[demo] upload_mission: success={upload.success}, {upload.items_sent} items: '
+          f'{upload.error_msg}', flush=True)
+    if not upload.success:
+        return False, None
+    vehicle.wait(timeout=10.0)
+    sent = mission_items_from_plan(plan)
+    got = items_from_dicts(json.loads(received_path.read_text())['missions'][0]['items'])
+    same = len(sent) == len(got) and all(a.same_as(b) for a, b in zip(sent, got))
+    print(f'[demo] vehicle (MAVSDK MissionRawServer) received {len(got)} items; identical to '
+          f'the {len(sent)} sent: {"yes" if same else "NO"}')
+    for item in got:
+        print(f'         seq {item.seq:2d} cmd {item.command:3d} frame {item.frame} '
+              f'lat {item.x / 1e7:.7f} lon {item.y / 1e7:.7f} alt {item.z:6.1f} m')
+    return same, plan

@@ -5,6 +5,7 @@
 """
 
 import argparse
+import contextlib
 import sys
 import threading
 import typing
@@ -56,6 +57,30 @@ class Graph:
         for node in self.nodes:
             node.destroy_node()
         self.nodes = []
+
+
+@contextlib.contextmanager
+def graph_session(config: Config, map_file: str, vehicle_url: str, domain_id: int,
+                  client_name: str = 'planner_client'):
+    """
+    Run the graph in a context of its own on ``domain_id``; yield (graph, client).
+
+    Everything is torn down on exit, also after an error.
+    """
+    from .client import PlannerClient
+    context = Context()
+    rclpy.init(context=context, domain_id=domain_id)
+    graph = client = None
+    try:
+        graph = Graph(config, map_file, vehicle_url, context)
+        client = PlannerClient(context, client_name)
+        yield graph, client
+    finally:
+        if client is not None:
+            client.destroy()
+        if graph is not None:
+            graph.destroy()
+        rclpy.try_shutdown(context=context)
 
 
 def main(args=None) -> int:
