@@ -173,7 +173,11 @@ def test_mixed_batch_stores_the_valid_entries_only(world):
 
 def test_planner_rejects_a_bad_parameter_and_keeps_the_old_value(world):
     planner = next(n for n in world['graph'].nodes if n.get_name() == 'planner')
+    # Out of the declared range: refused by ROS's range check.
     (outcome,) = planner.set_parameters([Parameter('uav.speed_mps', value=-1.0)])
+    assert not outcome.successful and 'out of range' in outcome.reason
+    # In the declared range [0, 100] but not > 0: refused by the config validation.
+    (outcome,) = planner.set_parameters([Parameter('uav.speed_mps', value=0.0)])
     assert not outcome.successful and 'uav.speed_mps must be > 0' in outcome.reason
     assert planner.get_parameter('uav.speed_mps').value == 5.0
     (outcome,) = planner.set_parameters([Parameter('planner.iw', value=4.0)])
