@@ -49,6 +49,10 @@ class Graph:
         except ExternalShutdownException:
             pass
 
+    def wait(self) -> None:
+        """Block until the executor stops (e.g. on SIGINT)."""
+        self._thread.join()
+
     def destroy(self) -> None:
         """Stop spinning and destroy the nodes."""
         if getattr(self, 'executor', None) is not None:
@@ -100,7 +104,7 @@ def main(args=None) -> int:
     graph = None
     try:
         graph = Graph(config, ns.map, ns.vehicle_url)
-        graph._thread.join()
+        graph.wait()
     except KeyboardInterrupt:
         pass
     except PlannerError as err:

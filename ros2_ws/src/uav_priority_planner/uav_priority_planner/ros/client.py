@@ -46,13 +46,15 @@ class PlannerClient:
             raise TimeoutError(f'{what}: no answer within {timeout_s} s')
         return future.result()
 
-    def wait_for_services(self, timeout_s: float = 10.0) -> None:
-        """Wait until register_users, upload_mission and plan_mission are available."""
+    def wait_for_services(self, timeout_s: float = 10.0,
+                          names=('register_users', 'upload_mission', 'plan_mission')) -> None:
+        """Wait until the named services / action servers are available."""
         deadline = time.monotonic() + timeout_s
-        for name, ready in (('register_users', self._register.wait_for_service),
-                            ('upload_mission', self._upload.wait_for_service),
-                            ('plan_mission', self._plan.wait_for_server)):
-            if not ready(timeout_sec=max(0.1, deadline - time.monotonic())):
+        waits = {'register_users': self._register.wait_for_service,
+                 'upload_mission': self._upload.wait_for_service,
+                 'plan_mission': self._plan.wait_for_server}
+        for name in names:
+            if not waits[name](timeout_sec=max(0.1, deadline - time.monotonic())):
                 raise TimeoutError(f'{name} not available within {timeout_s} s')
 
     def register(self, users, timeout_s: float = 10.0) -> RegisterUsers.Response:

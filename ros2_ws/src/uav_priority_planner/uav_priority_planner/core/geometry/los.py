@@ -110,29 +110,6 @@ class LosIndex:
                 return self.cuboids.building_ids[i]
         return None
 
-    def blocked_pairs(self, a_m, b_m, cuboid_index) -> np.ndarray:
-        """
-        Test segment i against cuboid ``cuboid_index[i]`` only (no index pruning).
-
-        Parameters
-        ----------
-        a_m, b_m : (n, 3) float
-            Segment endpoints, ENU [m].
-        cuboid_index : (n,) int
-            Cuboid of each segment.
-
-        Returns
-        -------
-        (n,) bool
-            True where the pair intersects (touching included).
-
-        """
-        a, b = _as_segments(a_m, b_m)
-        idx = np.asarray(cuboid_index, dtype=np.intp).reshape(-1)
-        if idx.shape[0] != a.shape[0]:
-            raise InvalidInputError('cuboid_index must have one entry per segment')
-        return self._pairs_blocked(a, b, idx)
-
     def _pairs_blocked(self, a: np.ndarray, b: np.ndarray, cub: np.ndarray) -> np.ndarray:
         c, s = self._cos[cub], self._sin[cub]
         center = self.cuboids.center_xy_m[cub]

@@ -1,0 +1,73 @@
+"""The planner's action answers every failure with an error code and a message."""
+
+import threading
+
+from conftest import next_domain_id
+import pytest
+import rclpy
+from rclpy.context import Context
+from rclpy.executors import MultiThreadedExecutor
+from uav_planner_msgs.action import PlanMission
+
+from uav_priority_planner.core.config import Config
+from uav_priority_planner.core.service_area import GroundUser
+from uav_priority_planner.ros.client import PlannerClient
+from uav_priority_planner.ros.map_server import MapServer
+from uav_priority_planner.ros.planner import Planner
+from uav_priority_planner.ros.user_registry import UserRegistry
+
+pytestmark = pytest.mark.ros
+
+
+@pytest.fixture
+def nodes():
+    """Start the given nodes on their own domain; yield (start, client)."""
+    context = Context()
+    rclpy.init(context=context, domain_id=next_domain_id())
+    executor = MultiThreadedExecutor(context=context)
+    started = []
+
+    def start(*factories):
+        for factory in factories:
+            node = factory(context=context)
+            started.append(node)
+            executor.add_node(node)
+        threading.Thread(target=executor.spin, daemon=True).start()
+        return PlannerClient(context, 'error_client')
+
+    yield start
+    executor.shutdown(timeout_sec=5.0)
+    for node in started:
+        node.destroy_node()
+    rclpy.try_shutdown(context=context)
+
+
+def _plan(client, method=''):
+    client.wait_for_services(names=['plan_mission'])
+    _, result = client.plan(method=method, timeout_s=60.0)
+    client.destroy()
+    return result
+
+
+def test_no_map(nodes):
+    result = _plan(nodes(lambda context: Planner(Config(), context=context)))
+    assert result.error_code == PlanMission.Result.ERROR_NO_MAP
+    assert 'no obstacle map' in result.error_msg
+
+
+def test_no_users(nodes):
+    result = _plan(nodes(lambda context: MapServer(Config(), context=context),
+                         lambda context: Planner(Config(), context=context)))
+    assert result.error_code == PlanMission.Result.ERROR_NO_USERS
+
+
+def test_unknown_method(nodes):
+    client = nodes(lambda context: MapServer(Config(), context=context),
+                   lambda context: UserRegistry(context=context),
+                   lambda context: Planner(Config(), context=context))
+    client.wait_for_services(names=['register_users'])
+    client.register([GroundUser('a', 0.0, 0.0, 0.0, 0.5)])
+    client.wait_for_users(1)
+    result = _plan(client, method='magic')
+    assert result.error_code == PlanMission.Result.ERROR_INVALID_INPUT
+    assert "unknown method 'magic'" in result.error_msg
