@@ -1,11 +1,17 @@
-"""Executables as a user runs them: map_server on bad input, the uav-planner command."""
+"""Executables as a user runs them: map_server on bad input, bringup, uav-planner."""
 
 import json
 import os
 import shutil
+import signal
 import subprocess
 
 import pytest
+import rclpy
+from rclpy.context import Context
+
+from uav_priority_planner.core.service_area import GroundUser
+from uav_priority_planner.ros.client import PlannerClient
 
 
 def _exe(name):
@@ -66,3 +72,27 @@ def test_plan_command_names_a_bad_users_file(users_csv, tmp_path):
     assert proc.returncode == 2
     assert 'bad.csv, row 1' in proc.stderr and 'priority w' in proc.stderr
     assert not (tmp_path / 'p.json').exists()
+
+
+def test_bringup_runs_the_graph_and_stops_on_sigint(ros_env):
+    proc = subprocess.Popen([_exe('bringup')], env=ros_env, stdout=subprocess.PIPE,
+                            stderr=subprocess.STDOUT, text=True)
+    context = Context()
+    rclpy.init(context=context, domain_id=int(ros_env['ROS_DOMAIN_ID']))
+    try:
+        client = PlannerClient(context, 'bringup_probe')
+        client.wait_for_services(timeout_s=30.0)
+        reply = client.register([GroundUser('probe', 1.0, 2.0, 0.0, 0.4)])
+        assert reply.accepted == 1
+        users = client.wait_for_users(1)
+        assert users.users[0].id == 'probe'
+        client.destroy()
+    finally:
+        rclpy.try_shutdown(context=context)
+        proc.send_signal(signal.SIGINT)
+        try:
+            out, _ = proc.communicate(timeout=20)
+        except subprocess.TimeoutExpired:
+            proc.kill()
+            raise
+    assert proc.returncode == 0, out

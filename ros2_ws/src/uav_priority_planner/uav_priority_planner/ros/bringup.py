@@ -1,7 +1,8 @@
 """
 ``bringup``: start the four nodes in one process (``ros2 launch`` is not available here).
 
-``start_nodes`` is also what the demo and the tests use, so they run the same graph.
+``make_nodes`` builds the graph for this entry point and for ``Graph`` / ``graph_session``,
+which the demo and the tests use, so they all run the same four nodes.
 """
 
 import argparse
@@ -16,10 +17,27 @@ from rclpy.executors import ExternalShutdownException, MultiThreadedExecutor
 
 from .map_server import MapServer
 from .mavlink_bridge import MavlinkBridge
+from .node_main import run_node
 from .planner import Planner
 from .user_registry import UserRegistry
 from ..core.config import Config, load_config
 from ..core.errors import PlannerError
+
+
+def make_nodes(config: Config, map_file: str, vehicle_url: str,
+               context: typing.Optional[Context] = None) -> list:
+    """Create map_server, user_registry, planner and mavlink_bridge (all or none)."""
+    nodes = []
+    try:
+        nodes.append(MapServer(config, map_file, context=context))
+        nodes.append(UserRegistry(context=context))
+        nodes.append(Planner(config, context=context))
+        nodes.append(MavlinkBridge(vehicle_url, context=context))
+    except Exception:
+        for node in nodes:
+            node.destroy_node()
+        raise
+    return nodes
 
 
 class Graph:
@@ -28,15 +46,7 @@ class Graph:
     def __init__(self, config: Config, map_file: str, vehicle_url: str,
                  context: typing.Optional[Context] = None) -> None:
         self.context = context
-        self.nodes = []
-        try:
-            self.nodes.append(MapServer(config, map_file, context=context))
-            self.nodes.append(UserRegistry(context=context))
-            self.nodes.append(Planner(config, context=context))
-            self.nodes.append(MavlinkBridge(vehicle_url, context=context))
-        except Exception:
-            self.destroy()
-            raise
+        self.nodes = make_nodes(config, map_file, vehicle_url, context)
         self.executor = MultiThreadedExecutor(num_threads=6, context=context)
         for node in self.nodes:
             self.executor.add_node(node)
@@ -49,15 +59,10 @@ class Graph:
         except ExternalShutdownException:
             pass
 
-    def wait(self) -> None:
-        """Block until the executor stops (e.g. on SIGINT)."""
-        self._thread.join()
-
     def destroy(self) -> None:
         """Stop spinning and destroy the nodes."""
-        if getattr(self, 'executor', None) is not None:
-            self.executor.shutdown(timeout_sec=5.0)
-            self._thread.join(timeout=5.0)
+        self.executor.shutdown(timeout_sec=5.0)
+        self._thread.join(timeout=5.0)
         for node in self.nodes:
             node.destroy_node()
         self.nodes = []
@@ -100,18 +105,4 @@ def main(args=None) -> int:
     except PlannerError as err:
         print(f'bringup: {err}', file=sys.stderr)
         return 2
-    rclpy.init(args=ros_args)
-    graph = None
-    try:
-        graph = Graph(config, ns.map, ns.vehicle_url)
-        graph.wait()
-    except KeyboardInterrupt:
-        pass
-    except PlannerError as err:
-        print(f'bringup: {err}', file=sys.stderr)
-        return 1
-    finally:
-        if graph is not None:
-            graph.destroy()
-        rclpy.try_shutdown()
-    return 0
+    return run_node(lambda: make_nodes(config, ns.map, ns.vehicle_url), ros_args)

@@ -11,17 +11,20 @@ from ..core.errors import PlannerError
 
 def run_node(factory: typing.Callable, args: typing.Optional[list] = None) -> int:
     """
-    Create the node with ``factory()``, spin it, and shut down cleanly.
+    Create the node(s) with ``factory()``, spin them, and shut down cleanly.
 
-    A core error raised while the node starts (e.g. an unreadable map) is logged and gives
-    exit code 1.
+    ``factory`` returns one node or a list of nodes (all spun by one MultiThreadedExecutor).
+    A core error raised while they start (e.g. an unreadable map) is printed to stderr and
+    gives exit code 1.
     """
     rclpy.init(args=args)
-    node = None
+    nodes = []
     try:
-        node = factory()
+        made = factory()
+        nodes = list(made) if isinstance(made, (list, tuple)) else [made]
         executor = MultiThreadedExecutor()
-        executor.add_node(node)
+        for node in nodes:
+            executor.add_node(node)
         executor.spin()
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
@@ -29,7 +32,7 @@ def run_node(factory: typing.Callable, args: typing.Optional[list] = None) -> in
         print(f'error: {err}', file=sys.stderr)
         return 1
     finally:
-        if node is not None:
+        for node in nodes:
             node.destroy_node()
         rclpy.try_shutdown()
     return 0
