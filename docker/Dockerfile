@@ -65,6 +65,10 @@ RUN python3 -m pip install --no-cache-dir --break-system-packages --ignore-insta
       mavsdk==4.1.0 \
       rosbags==0.11.9 \
       matplotlib==3.11.2 \
+      numba==0.68.1 \
+      llvmlite==0.50.0 \
+      trimesh==5.2.4 \
+      embreex==4.4.0.post1 \
       apsw==3.54.1.0 \
       backports.zstd==1.8.1 \
       certifi==2026.10.19.post1 \
