@@ -96,3 +96,47 @@ def test_bringup_runs_the_graph_and_stops_on_sigint(ros_env):
             proc.kill()
             raise
     assert proc.returncode == 0, out
+
+
+def _square_building_geojson(path, origin, half_m=10.0, height_m=20.0):
+    """Write a GeoJSON with one square building centred on ``origin`` (lat, lon)."""
+    from uav_priority_planner.core.frames import enu_to_geodetic, GeodeticOrigin
+    o = GeodeticOrigin(*origin, 0.0)
+    xs = [-half_m, half_m, half_m, -half_m, -half_m]
+    ys = [-half_m, -half_m, half_m, half_m, -half_m]
+    lat, lon, _ = enu_to_geodetic(xs, ys, [0.0] * 5, o)
+    ring = [[float(a), float(b)] for a, b in zip(lon, lat)]
+    path.write_text(json.dumps({'type': 'FeatureCollection', 'features': [{
+        'type': 'Feature', 'properties': {'building': 'yes', 'height': str(height_m)},
+        'geometry': {'type': 'Polygon', 'coordinates': [ring]}}]}))
+
+
+def test_los_command_by_hand_with_a_given_origin(tmp_path):
+    origin = (25.3, 51.5)
+    _square_building_geojson(tmp_path / 'one.geojson', origin)
+    seg = tmp_path / 'seg.csv'
+    seg.write_text('x0,y0,z0,x1,y1,z1\n'
+                   '-30,0,5,30,0,5\n'       # through the building
+                   '-30,0,25,30,0,25\n'     # over its 20 m roof
+                   '-30,15,5,30,15,5\n'     # beside it
+                   '0,0,20,0,0,60\n')       # up from a point on the roof: touching, blocked
+    out = tmp_path / 'los.csv'
+    proc = subprocess.run([_exe('uav-planner'), 'los', '--map', str(tmp_path / 'one.geojson'),
+                           '--segments', str(seg), '--out', str(out), '--origin', '25.3,51.5'],
+                          capture_output=True, text=True, timeout=120)
+    assert proc.returncode == 0, proc.stderr
+    lines = out.read_text().splitlines()
+    assert lines[0].startswith('# map frame ENU [m], origin lat_deg=25.3 lon_deg=51.5')
+    assert [int(r.split(',')[-1]) for r in lines[2:]] == [1, 0, 0, 1]
+    assert 'origin 25.3000000, 51.5000000' in proc.stderr
+
+
+def test_los_command_names_a_bad_row(tmp_path):
+    _square_building_geojson(tmp_path / 'one.geojson', (25.3, 51.5))
+    seg = tmp_path / 'seg.csv'
+    seg.write_text('0,0,0,1,1\n')
+    proc = subprocess.run([_exe('uav-planner'), 'los', '--map', str(tmp_path / 'one.geojson'),
+                           '--segments', str(seg), '--out', str(tmp_path / 'o.csv')],
+                          capture_output=True, text=True, timeout=120)
+    assert proc.returncode == 2
+    assert 'seg.csv, row 1: expected 6 numbers' in proc.stderr

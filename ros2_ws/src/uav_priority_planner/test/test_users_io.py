@@ -27,7 +27,7 @@ def test_json_round_trip_through_csv(tmp_path):
     f.write_text(json.dumps({'users': [{'id': 'p', 'x_m': 1, 'y_m': 2, 'w': 0.25}]}))
     users = read_users(f, ORIGIN)
     out = tmp_path / 'again.csv'
-    write_users_csv(out, users)
+    write_users_csv(out, users, ORIGIN)
     assert read_users(out, ORIGIN) == users
 
 

@@ -1,36 +1,61 @@
 """
 ``uav-planner``: the project's command line.
 
-Subcommands: ``plan`` (the main job without ROS), ``scenario`` (seeded users and station
-for a map), ``vehicle`` (a MAVSDK vehicle that receives missions) and ``demo`` (the whole
-ROS pipeline on the embedded Helsinki map).
+Subcommands: ``plan`` (the main job without ROS), ``los`` (line of sight of segments),
+``scenario`` (seeded users and station for a map), ``vehicle`` (a MAVSDK vehicle that
+receives missions) and ``demo`` (the whole ROS pipeline on the embedded Helsinki map).
+Every command that reads or writes local metres takes ``--origin LAT,LON[,ALT]`` (or the
+config's ``origin``); without it the origin is the centre of the map, and it is printed and
+recorded in every output.
 """
 
 import argparse
+import csv
 import sys
 import time
 
+import numpy as np
+
 from .core.config import load_config
-from .core.errors import PlannerError
+from .core.errors import InvalidInputError, PlannerError
+from .core.frames import GeodeticOrigin
 from .core.maps import default_map_path, load_map
 from .core.plan import plan_summary
 from .core.planning import plan_mission
 from .core.users_io import read_users
 
 
-def _add_plan_args(p: argparse.ArgumentParser) -> None:
-    p.add_argument('--map', help='map file (.osm.pbf, .osm, .geojson); default: embedded '
+def _origin_arg(text: str) -> GeodeticOrigin:
+    try:
+        parts = [float(p) for p in text.split(',')]
+    except ValueError as err:
+        raise argparse.ArgumentTypeError(f'--origin must be LAT,LON[,ALT], got {text!r}') from err
+    if len(parts) not in (2, 3):
+        raise argparse.ArgumentTypeError(f'--origin must be LAT,LON[,ALT], got {text!r}')
+    try:
+        return GeodeticOrigin(*parts)
+    except InvalidInputError as err:
+        raise argparse.ArgumentTypeError(str(err)) from err
+
+
+def _add_map_args(p: argparse.ArgumentParser) -> None:
+    p.add_argument('--map', help='map file (.osm.pbf, .osm, .geojson); default: the embedded '
                    'Helsinki extract')
-    p.add_argument('--users', required=True, help='users file (.csv or .json)')
     p.add_argument('--config', help='YAML config file (defaults: see README)')
-    p.add_argument('--iw', type=float, help='priority exponent I_w (planner.iw)')
-    p.add_argument('--altitude-m', type=float, help='flight altitude [m] (uav.altitude_m)')
-    p.add_argument('--seed', type=int, help='random seed (planner.seed)')
-    p.add_argument('--method', help='optimization method (planner.method)')
-    p.add_argument('--time-limit-s', type=float, help='optimizer bound [s]')
-    p.add_argument('--iterations', type=int, help='Algorithm 6 iterations (planner.iterations)')
-    p.add_argument('--out', required=True, help='plan JSON to write')
-    p.add_argument('--figure', help='PNG figure to write')
+    p.add_argument('--origin', type=_origin_arg, metavar='LAT,LON[,ALT]',
+                   help='geodetic origin of the local frame (default: config, else map centre)')
+
+
+def _load_map(ns, config):
+    """Load the map of ``ns`` in the frame fixed by --origin, else the config's, else centre."""
+    origin = ns.origin
+    if origin is None and config.origin.lat_deg is not None:
+        origin = GeodeticOrigin(config.origin.lat_deg, config.origin.lon_deg, config.origin.alt_m)
+    obstacle_map = load_map(ns.map or default_map_path(), config.buildings, origin)
+    o = obstacle_map.origin
+    print(f'origin {o.lat_deg:.7f}, {o.lon_deg:.7f}, {o.alt_m:.1f} m '
+          f'({"given" if origin is not None else "centre of the map"})', file=sys.stderr)
+    return obstacle_map
 
 
 def _cmd_plan(ns) -> int:
@@ -38,12 +63,8 @@ def _cmd_plan(ns) -> int:
                  'planner.method': ns.method, 'planner.time_limit_s': ns.time_limit_s,
                  'planner.iterations': ns.iterations}
     config = load_config(ns.config, overrides)
-    origin = None
-    if config.origin.lat_deg is not None:
-        from .core.frames import GeodeticOrigin
-        origin = GeodeticOrigin(config.origin.lat_deg, config.origin.lon_deg, config.origin.alt_m)
     t0 = time.monotonic()
-    obstacle_map = load_map(ns.map or default_map_path(), config.buildings, origin)
+    obstacle_map = _load_map(ns, config)
     users = read_users(ns.users, obstacle_map.origin)
     result = plan_mission(obstacle_map, users, config)
     if result.plan is None:
@@ -54,58 +75,114 @@ def _cmd_plan(ns) -> int:
         from .viz import plot_plan
         plot_plan(result.plan, obstacle_map, result.areas, ns.figure)
     print(plan_summary(result.plan))
-    print(f'origin {obstacle_map.origin.lat_deg:.6f}, {obstacle_map.origin.lon_deg:.6f}; '
-          f'wrote {ns.out} in {time.monotonic() - t0:.1f} s')
+    print(f'wrote {ns.out} in {time.monotonic() - t0:.1f} s')
     return 0 if result.plan.feasible else 3
 
 
-def _cmd_scenario(ns) -> int:
-    import yaml
+def _read_segments(path) -> np.ndarray:
+    """Read rows x0,y0,z0,x1,y1,z1 [m] (an optional header row; # comments)."""
+    try:
+        with open(path, encoding='utf-8') as src:
+            rows = [r for r in csv.reader(src) if r and not r[0].lstrip().startswith('#')]
+    except OSError as err:
+        raise InvalidInputError(f'segments file {path}: cannot read: {err.strerror}') from err
+    if rows and rows[0][0].strip().lower() == 'x0':
+        rows = rows[1:]
+    out = np.zeros((len(rows), 6))
+    for i, row in enumerate(rows, start=1):
+        if len(row) != 6:
+            raise InvalidInputError(f'segments file {path}, row {i}: expected 6 numbers '
+                                    f'x0,y0,z0,x1,y1,z1, got {len(row)}')
+        try:
+            out[i - 1] = [float(v) for v in row]
+        except ValueError as err:
+            raise InvalidInputError(f'segments file {path}, row {i}: {err}') from err
+        if not np.all(np.isfinite(out[i - 1])):
+            raise InvalidInputError(f'segments file {path}, row {i}: coordinates must be finite')
+    return out
 
-    from .core.scenario import random_users, roof_station_xy
-    from .core.users_io import write_users_csv
+
+def _cmd_los(ns) -> int:
+    from .core.geometry.los import LosIndex
     config = load_config(ns.config)
-    obstacle_map = load_map(ns.map or default_map_path(), config.buildings)
-    users = random_users(obstacle_map, ns.n_users, ns.seed)
-    write_users_csv(ns.users_out, users)
-    x, y = roof_station_xy(obstacle_map)
-    with open(ns.config_out, 'w', encoding='utf-8') as out:
-        yaml.safe_dump({'station': {'x_m': round(x, 3), 'y_m': round(y, 3)},
-                        'planner': {'seed': ns.seed}}, out)
-    print(f'wrote {len(users)} users to {ns.users_out} and the station to {ns.config_out}')
+    segments = _read_segments(ns.segments)
+    obstacle_map = _load_map(ns, config)
+    t0 = time.monotonic()
+    blocked = LosIndex(obstacle_map.cuboids).blocked(segments[:, :3], segments[:, 3:])
+    elapsed = time.monotonic() - t0
+    o = obstacle_map.origin
+    with open(ns.out, 'w', newline='', encoding='utf-8') as out:
+        out.write(f'# map frame ENU [m], origin lat_deg={o.lat_deg!r} lon_deg={o.lon_deg!r} '
+                  f'alt_m={o.alt_m!r}; map {obstacle_map.source}\n')
+        writer = csv.writer(out)
+        writer.writerow(['x0', 'y0', 'z0', 'x1', 'y1', 'z1', 'blocked'])
+        for seg, b in zip(segments, blocked):
+            writer.writerow([repr(float(v)) for v in seg] + [int(b)])
+    print(f'{len(segments)} segments, {int(blocked.sum())} blocked, against '
+          f'{len(obstacle_map.cuboids)} cuboids in {elapsed:.3f} s; wrote {ns.out}')
     return 0
 
 
-def main(argv=None) -> int:
-    """Run the ``uav-planner`` command."""
+def _cmd_scenario(ns) -> int:
+    from .core.scenario import random_users, roof_station_xy, write_scenario_config
+    from .core.users_io import write_users_csv
+    config = load_config(ns.config)
+    obstacle_map = _load_map(ns, config)
+    users = random_users(obstacle_map, ns.n_users, ns.seed)
+    write_users_csv(ns.users_out, users, obstacle_map.origin)
+    write_scenario_config(ns.config_out, obstacle_map.origin, roof_station_xy(obstacle_map),
+                          ns.seed)
+    print(f'wrote {len(users)} users to {ns.users_out} and the origin and station to '
+          f'{ns.config_out}')
+    return 0
+
+
+def _parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog='uav-planner', description=__doc__,
                                      formatter_class=argparse.RawDescriptionHelpFormatter)
     sub = parser.add_subparsers(dest='command', required=True)
     p = sub.add_parser('plan', help='plan a mission from a map and a users file (no ROS)')
-    _add_plan_args(p)
-    s = sub.add_parser('scenario', help='seeded users on open ground and a station on a roof')
-    s.add_argument('--map', help='map file; default: embedded Helsinki extract')
-    s.add_argument('--config', help='YAML config (for the building height rules)')
-    s.add_argument('--n-users', type=int, default=12)
-    s.add_argument('--seed', type=int, default=0)
-    s.add_argument('--users-out', required=True, help='users CSV to write')
-    s.add_argument('--config-out', required=True, help='YAML config with the station to write')
+    _add_map_args(p)
+    p.add_argument('--users', required=True, help='users file (.csv or .json)')
+    p.add_argument('--iw', type=float, help='priority exponent I_w (planner.iw)')
+    p.add_argument('--altitude-m', type=float, help='flight altitude [m] (uav.altitude_m)')
+    p.add_argument('--seed', type=int, help='random seed (planner.seed)')
+    p.add_argument('--method', help='optimization method (planner.method)')
+    p.add_argument('--time-limit-s', type=float, help='optimizer bound [s]')
+    p.add_argument('--iterations', type=int, help='Algorithm 6 iterations (planner.iterations)')
+    p.add_argument('--out', required=True, help='plan JSON to write')
+    p.add_argument('--figure', help='PNG figure to write')
+    s = sub.add_parser('los', help='line of sight of segments (CSV x0,y0,z0,x1,y1,z1 in metres)')
+    _add_map_args(s)
+    s.add_argument('--segments', required=True, help='CSV of segments in the map frame [m]')
+    s.add_argument('--out', required=True, help='CSV to write: the segments and blocked 0/1')
+    c = sub.add_parser('scenario', help='seeded users on open ground and a station on a roof')
+    _add_map_args(c)
+    c.add_argument('--n-users', type=int, default=12)
+    c.add_argument('--seed', type=int, default=0)
+    c.add_argument('--users-out', required=True, help='users CSV to write')
+    c.add_argument('--config-out', required=True,
+                   help='YAML config to write (origin, station, seed)')
     sub.add_parser('vehicle', help='a MAVSDK vehicle that receives missions (see --help)',
                    add_help=False)
     d = sub.add_parser('demo', help='the whole pipeline through ROS on the embedded map')
     d.add_argument('--out-dir', default='out/demo')
     d.add_argument('--n-users', type=int, default=12)
     d.add_argument('--seed', type=int, default=0)
+    return parser
+
+
+def main(argv=None) -> int:
+    """Run the ``uav-planner`` command."""
     argv = list(sys.argv[1:] if argv is None else argv)
     if argv[:1] == ['vehicle']:
         from .mavlink.sim_vehicle import main as vehicle_main
         return vehicle_main(argv[1:])
-    ns = parser.parse_args(argv)
+    ns = _parser().parse_args(argv)
+    commands = {'plan': _cmd_plan, 'los': _cmd_los, 'scenario': _cmd_scenario}
     try:
-        if ns.command == 'plan':
-            return _cmd_plan(ns)
-        if ns.command == 'scenario':
-            return _cmd_scenario(ns)
+        if ns.command in commands:
+            return commands[ns.command](ns)
         from .demo import run_demo
         return run_demo(ns.out_dir, ns.n_users, ns.seed)
     except PlannerError as err:

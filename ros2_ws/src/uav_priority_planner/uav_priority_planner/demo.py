@@ -23,7 +23,7 @@ from .core.geometry.los import LosIndex
 from .core.maps import default_map_path, load_map
 from .core.mission import items_from_dicts, mission_items_from_plan
 from .core.plan import plan_summary
-from .core.scenario import random_users, roof_station_xy
+from .core.scenario import random_users, roof_station_xy, write_scenario_config
 from .core.service_area import service_area_grid
 from .core.users_io import write_users_csv
 from .ros.bringup import graph_session
@@ -56,10 +56,8 @@ def run_demo(out_dir: str, n_users: int = 12, seed: int = 0) -> int:
     obstacle_map = load_map(map_path, base.buildings)
     users = random_users(obstacle_map, n_users, seed)
     sx, sy = roof_station_xy(obstacle_map)
-    write_users_csv(out / 'users.csv', users)
-    (out / 'scenario.yaml').write_text(
-        f'# uav-planner demo scenario (seed {seed})\nstation:\n  x_m: {sx:.3f}\n  y_m: {sy:.3f}\n'
-        f'planner:\n  seed: {seed}\n', encoding='utf-8')
+    write_users_csv(out / 'users.csv', users, obstacle_map.origin)
+    write_scenario_config(out / 'scenario.yaml', obstacle_map.origin, (sx, sy), seed)
     config = load_config(out / 'scenario.yaml')
     print(f'[demo] map {map_path}: {len(obstacle_map.cuboids)} buildings; {n_users} users, '
           f'station at ({sx:.0f}, {sy:.0f}) m on a roof', flush=True)

@@ -4,7 +4,9 @@ from typing import List
 
 import numpy as np
 import shapely
+import yaml
 
+from .frames import GeodeticOrigin
 from .obstacles import ObstacleMap
 from .service_area import GroundUser
 
@@ -50,3 +52,13 @@ def roof_station_xy(obstacle_map: ObstacleMap) -> tuple:
     c = obstacle_map.cuboids.center_xy_m
     i = int(np.argmin(np.hypot(c[:, 0], c[:, 1])))
     return float(c[i, 0]), float(c[i, 1])
+
+
+def write_scenario_config(path, origin: GeodeticOrigin, station_xy_m: tuple, seed: int) -> None:
+    """Write the YAML config of a scenario: the frame's origin, the station and the seed."""
+    with open(path, 'w', encoding='utf-8') as out:
+        out.write(f'# uav-planner scenario (seed {seed}): load with --config\n')
+        yaml.safe_dump({'origin': origin.to_dict(),
+                        'station': {'x_m': round(float(station_xy_m[0]), 3),
+                                    'y_m': round(float(station_xy_m[1]), 3)},
+                        'planner': {'seed': int(seed)}}, out, sort_keys=False)

@@ -2,7 +2,8 @@
 Users files: CSV (header row) or JSON (a list of objects, or {"users": [...]}).
 
 Columns / keys: ``id``; either ``lat``/``lon`` [deg] or ``x_m``/``y_m`` (map frame, ENU)
-[m]; optional ``z_m`` [m] (default 0, the ground); ``w`` in (0, 1].
+[m]; optional ``z_m`` [m] (default 0, the ground); ``w`` in (0, 1]. CSV lines starting with
+``#`` are comments (the writer records the frame's origin in one).
 """
 
 import csv
@@ -39,7 +40,8 @@ def read_users(path, origin: GeodeticOrigin) -> List[GroundUser]:
         if not isinstance(rows, list):
             raise InvalidInputError(f'users file {path}: expected a list of users')
     elif path.suffix.lower() == '.csv':
-        rows = list(csv.DictReader(text.splitlines()))
+        rows = list(csv.DictReader(line for line in text.splitlines()
+                                   if not line.lstrip().startswith('#')))
     else:
         raise InvalidInputError(f'users file {path}: unknown format (use .csv or .json)')
     users = []
@@ -89,9 +91,11 @@ def _user_from_row(row: dict, origin: GeodeticOrigin) -> GroundUser:
     return GroundUser(str(row['id']), x, y, z, _number(row, 'w'))
 
 
-def write_users_csv(path, users) -> None:
-    """Write users as a CSV file in the map frame (id, x_m, y_m, z_m, w)."""
+def write_users_csv(path, users, origin: GeodeticOrigin) -> None:
+    """Write users as a CSV file in the map frame (id, x_m, y_m, z_m, w), origin in a comment."""
     with open(path, 'w', newline='', encoding='utf-8') as out:
+        out.write(f'# map frame ENU [m], origin lat_deg={origin.lat_deg!r} '
+                  f'lon_deg={origin.lon_deg!r} alt_m={origin.alt_m!r}\n')
         writer = csv.writer(out)
         writer.writerow(['id', 'x_m', 'y_m', 'z_m', 'w'])
         for u in users:
