@@ -2,8 +2,9 @@
 ``uav-planner``: the project's command line.
 
 Subcommands: ``plan`` (the main job without ROS), ``los`` (line of sight of segments),
-``scenario`` (seeded users and station for a map), ``vehicle`` (a MAVSDK vehicle that
-receives missions) and ``demo`` (the whole ROS pipeline on the embedded Helsinki map).
+``regions`` (each user's exact service region, as GeoJSON), ``scenario`` (seeded users and
+station for a map), ``vehicle`` (a MAVSDK vehicle that receives missions) and ``demo`` (the
+whole ROS pipeline on the embedded Helsinki map).
 Every command that reads or writes local metres takes ``--origin LAT,LON[,ALT]`` (or the
 config's ``origin``); without it the origin is the centre of the map, and it is printed and
 recorded in every output.
@@ -123,6 +124,45 @@ def _cmd_los(ns) -> int:
     return 0
 
 
+def _cmd_regions(ns) -> int:
+    import json
+
+    import shapely
+
+    from .core.frames import enu_to_geodetic
+    from .core.link import d_max_m
+    from .core.regions import service_region
+    config = load_config(ns.config, {'uav.altitude_m': ns.altitude_m})
+    obstacle_map = _load_map(ns, config)
+    users = read_users(ns.users, obstacle_map.origin)
+    origin = obstacle_map.origin
+
+    def to_wgs84(coords):
+        lat, lon, _ = enu_to_geodetic(coords[:, 0], coords[:, 1], np.zeros(len(coords)), origin)
+        return np.column_stack([lon, lat])
+
+    features = []
+    for user in users:
+        region = service_region(user, float(d_max_m(user.w, config.link)), ns.altitude_m,
+                                obstacle_map.cuboids)
+        geom = shapely.transform(region.polygon, to_wgs84)
+        features.append({'type': 'Feature', 'geometry': shapely.geometry.mapping(geom)
+                         if not geom.is_empty else None,
+                         'properties': {'id': user.user_id, 'w': user.w,
+                                        'd_max_m': region.d_max_m,
+                                        'radius_m': region.radius_m,
+                                        'area_m2': region.area_m2, 'reason': region.reason}})
+        print(f'{user.user_id}: w={user.w:.2f} d_max={region.d_max_m:.1f} m '
+              f'area={region.area_m2:.0f} m2' + (f' ({region.reason})' if region.reason else ''))
+    with open(ns.out, 'w', encoding='utf-8') as out:
+        json.dump({'type': 'FeatureCollection', 'altitude_m': ns.altitude_m,
+                   'origin': origin.to_dict(), 'map': obstacle_map.source,
+                   'features': features}, out)
+        out.write('\n')
+    print(f'wrote {len(features)} regions at {ns.altitude_m} m to {ns.out}')
+    return 0
+
+
 def _cmd_scenario(ns) -> int:
     from .core.scenario import random_users, roof_station_xy, write_scenario_config
     from .core.users_io import write_users_csv
@@ -156,6 +196,11 @@ def _parser() -> argparse.ArgumentParser:
     _add_map_args(s)
     s.add_argument('--segments', required=True, help='CSV of segments in the map frame [m]')
     s.add_argument('--out', required=True, help='CSV to write: the segments and blocked 0/1')
+    r = sub.add_parser('regions', help="each user's exact service region (GeoJSON, WGS84)")
+    _add_map_args(r)
+    r.add_argument('--users', required=True, help='users file (.csv or .json)')
+    r.add_argument('--altitude-m', type=float, required=True, help='UAV altitude [m]')
+    r.add_argument('--out', required=True, help='GeoJSON file to write')
     c = sub.add_parser('scenario', help='seeded users on open ground and a station on a roof')
     _add_map_args(c)
     c.add_argument('--n-users', type=int, default=12)
@@ -179,7 +224,8 @@ def main(argv=None) -> int:
         from .mavlink.sim_vehicle import main as vehicle_main
         return vehicle_main(argv[1:])
     ns = _parser().parse_args(argv)
-    commands = {'plan': _cmd_plan, 'los': _cmd_los, 'scenario': _cmd_scenario}
+    commands = {'plan': _cmd_plan, 'los': _cmd_los, 'regions': _cmd_regions,
+                'scenario': _cmd_scenario}
     try:
         if ns.command in commands:
             return commands[ns.command](ns)
