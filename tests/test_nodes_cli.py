@@ -10,7 +10,7 @@ import pytest
 import rclpy
 from rclpy.context import Context
 
-from uav_priority_planner.core.service_area import GroundUser
+from uav_priority_planner.core.users import GroundUser
 from uav_priority_planner.ros.client import PlannerClient
 
 

@@ -10,7 +10,7 @@ from rclpy.executors import MultiThreadedExecutor
 from uav_planner_msgs.action import PlanMission
 
 from uav_priority_planner.core.config import Config
-from uav_priority_planner.core.service_area import GroundUser
+from uav_priority_planner.core.users import GroundUser
 from uav_priority_planner.ros.client import PlannerClient
 from uav_priority_planner.ros.map_server import MapServer
 from uav_priority_planner.ros.planner import Planner

@@ -15,7 +15,7 @@ from uav_priority_planner.core.obstacles import CuboidSet, ObstacleMap
 from uav_priority_planner.core.optimize.latency_dp import (min_weighted_latency_order,
                                                            travel_times_s, weighted_latency)
 from uav_priority_planner.core.planning import plan_mission
-from uav_priority_planner.core.service_area import GroundUser
+from uav_priority_planner.core.users import GroundUser
 
 
 @pytest.mark.parametrize('n', [1, 2, 3, 5, 7])

@@ -15,7 +15,8 @@ from uav_priority_planner.core.regions import (
     disk_polygon, DISK_SAGITTA_M, first_entry, RASTER_EPS_M, rasterize, service_region,
     service_region_stack, ServiceRegion)
 from uav_priority_planner.core.scenario import random_users
-from uav_priority_planner.core.service_area import GroundUser, service_area_grid
+from uav_priority_planner.core.service_area import service_area_grid
+from uav_priority_planner.core.users import GroundUser
 from uav_priority_planner.core.synthetic import synthetic_downtown
 
 LINK = LinkBudget()

@@ -9,7 +9,10 @@ from uav_priority_planner.core.errors import InvalidInputError
 from uav_priority_planner.core.geometry.los import LosIndex
 from uav_priority_planner.core.link import d_max_m, LinkBudget
 from uav_priority_planner.core.obstacles import CuboidSet
-from uav_priority_planner.core.service_area import GroundUser, service_area_grid
+from uav_priority_planner.core.scenario import random_users
+from uav_priority_planner.core.service_area import service_area_grid
+from uav_priority_planner.core.synthetic import synthetic_downtown
+from uav_priority_planner.core.users import GroundUser
 
 LINK = LinkBudget()
 
@@ -69,3 +72,15 @@ def test_bad_users_are_rejected(kwargs, match):
     base = {'user_id': 'u', 'x_m': 0.0, 'y_m': 0.0, 'z_m': 0.0, 'w': 0.5}
     with pytest.raises(InvalidInputError, match=match):
         GroundUser(**{**base, **kwargs})
+
+
+def test_region_rasterization_equals_the_literal_algorithm_3():
+    downtown = synthetic_downtown(n_cuboids=800, extent_m=1000.0, seed=2)
+    los = LosIndex(downtown.cuboids)
+    for user in random_users(downtown, 4, seed=5):
+        for altitude in (60.0, 260.0):
+            exact = service_area_grid(user, LINK, altitude, 5.0, los)
+            paper = service_area_grid(user, LINK, altitude, 5.0, los, method='paper')
+            assert exact.region is not None and paper.region is None
+            assert np.array_equal(exact.mask, paper.mask), (user.user_id, altitude)
+            assert np.array_equal(exact.grid_min_xy_m, paper.grid_min_xy_m)

@@ -21,7 +21,8 @@ from .geometry.los import LosIndex
 from .obstacles import ObstacleMap
 from .optimize.alg6 import solve_alg6
 from .plan import Plan, PlannedUser, Waypoint
-from .service_area import GroundUser, service_area_grid
+from .service_area import service_area_grid
+from .users import GroundUser
 
 
 @dataclass(frozen=True)

@@ -49,7 +49,7 @@ import shapely
 from .constants import LOS_TOLERANCE_M
 from .errors import InvalidInputError
 from .obstacles import CuboidSet
-from .service_area import GroundUser
+from .users import GroundUser
 
 #: Largest gap between the true service disk and its inscribed polygon [m].
 DISK_SAGITTA_M = 1e-4

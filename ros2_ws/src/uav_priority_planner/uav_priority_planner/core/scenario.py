@@ -8,7 +8,7 @@ import yaml
 
 from .frames import GeodeticOrigin
 from .obstacles import ObstacleMap
-from .service_area import GroundUser
+from .users import GroundUser
 
 #: Users keep at least this distance from every obstacle footprint [m].
 CLEARANCE_M = 3.0

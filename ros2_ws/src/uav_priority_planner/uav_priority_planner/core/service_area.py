@@ -15,46 +15,12 @@ import numpy as np
 from .errors import InvalidInputError
 from .geometry.los import LosIndex
 from .link import d_max_m, LinkBudget
+from .regions import rasterize, service_region, ServiceRegion
+from .users import GroundUser
 
 
-@dataclass(frozen=True)
-class GroundUser:
-    """
-    A user: id, position in the map frame (ENU) [m], priority w in (0, 1].
-
-    Raises
-    ------
-    InvalidInputError
-        On an empty id, a non-finite position, or w outside (0, 1].
-
-    """
-
-    user_id: str
-    x_m: float
-    y_m: float
-    z_m: float
-    w: float
-
-    def __post_init__(self) -> None:
-        if not isinstance(self.user_id, str) or not self.user_id.strip():
-            raise InvalidInputError('user id must be a non-empty string')
-        for name in ('x_m', 'y_m', 'z_m', 'w'):
-            value = getattr(self, name)
-            try:
-                value = float(value)
-            except (TypeError, ValueError) as err:
-                raise InvalidInputError(
-                    f'user {self.user_id}: {name} must be a number, got {value!r}') from err
-            if not math.isfinite(value):
-                raise InvalidInputError(f'user {self.user_id}: {name} must be finite, got {value}')
-            object.__setattr__(self, name, value)
-        if not 0.0 < self.w <= 1.0:
-            raise InvalidInputError(f'user {self.user_id}: priority w must be in (0, 1], '
-                                    f'got {self.w}')
-
-    def position(self) -> np.ndarray:
-        """Return the position as a (3,) array [m]."""
-        return np.array([self.x_m, self.y_m, self.z_m])
+#: Grid nodes this close to the exact region's boundary are re-checked with Algorithm 2 [m].
+BOUNDARY_CHECK_M = 1e-3
 
 
 def valid_service_points(uav_xyz_m, user: GroundUser, d_max: float, los: LosIndex) -> np.ndarray:
@@ -108,6 +74,8 @@ class ServiceArea:
         s_u,i(m_x, m_y): whether node (m_x, m_y) is a valid service point.
     reason
         Why the area is empty (None when it is not).
+    region
+        The exact service region the grid rasterizes (None for the literal Algorithm 3).
 
     """
 
@@ -118,6 +86,7 @@ class ServiceArea:
     spacing_m: float
     mask: np.ndarray
     reason: Optional[str] = None
+    region: Optional[ServiceRegion] = None
 
     @property
     def points_xyz_m(self) -> np.ndarray:
@@ -140,12 +109,16 @@ def horizontal_radius_m(d_max: float, height_above_user_m: float) -> float:
 
 
 def service_area_grid(user: GroundUser, link: LinkBudget, altitude_m: float, spacing_m: float,
-                      los: LosIndex) -> ServiceArea:
+                      los: LosIndex, method: str = 'region') -> ServiceArea:
     """
     Evaluate a user's service area on a grid at ``altitude_m`` (the paper's Algorithm 3).
 
     The bounds are the square around the user's service disk, snapped to multiples of
-    ``spacing_m``; every node is checked with Algorithm 2 (distance and line of sight).
+    ``spacing_m``. With ``method='region'`` (default) the grid is the rasterization of the
+    exact service region (:mod:`core.regions`); nodes within ``BOUNDARY_CHECK_M`` of the
+    region's boundary are checked once more with Algorithm 2, so every node in the mask has
+    line of sight by the one LoS rule of :class:`LosIndex`. With ``method='paper'`` every node
+    is checked with Algorithm 2, as the paper's Algorithm 3 does.
 
     Parameters
     ----------
@@ -159,6 +132,8 @@ def service_area_grid(user: GroundUser, link: LinkBudget, altitude_m: float, spa
         Grid spacing [m], > 0.
     los
         Line-of-sight index of the map.
+    method
+        'region' or 'paper'.
 
     Returns
     -------
@@ -168,28 +143,47 @@ def service_area_grid(user: GroundUser, link: LinkBudget, altitude_m: float, spa
     """
     if not (math.isfinite(spacing_m) and spacing_m > 0.0):
         raise InvalidInputError(f'grid spacing_m must be > 0, got {spacing_m}')
+    if method not in ('region', 'paper'):
+        raise InvalidInputError(f"method must be 'region' or 'paper', got {method!r}")
     d_max = float(d_max_m(user.w, link))
+    center = np.array([user.x_m, user.y_m])
     empty_mask = np.zeros((0, 0), dtype=bool)
-    inside = los.obstacle_containing(user.position())
-    if inside is not None:
-        return ServiceArea(user, d_max, altitude_m, np.array([user.x_m, user.y_m]), spacing_m,
-                           empty_mask, f'user is inside obstacle {inside} (below its roof)')
-    height = altitude_m - user.z_m
-    if height <= 0.0:
-        return ServiceArea(user, d_max, altitude_m, np.array([user.x_m, user.y_m]), spacing_m,
-                           empty_mask, f'user is at or above the flight altitude {altitude_m} m')
-    r = horizontal_radius_m(d_max, height)
-    if r <= 0.0:
-        return ServiceArea(user, d_max, altitude_m, np.array([user.x_m, user.y_m]), spacing_m,
-                           empty_mask,
-                           f'out of range: d_max {d_max:.1f} m < {height:.1f} m height above user')
-    lo = np.floor((np.array([user.x_m, user.y_m]) - r) / spacing_m) * spacing_m
-    hi = np.ceil((np.array([user.x_m, user.y_m]) + r) / spacing_m) * spacing_m
-    shape = (np.round((hi - lo) / spacing_m).astype(int) + 1)
-    gx = lo[0] + np.arange(shape[0]) * spacing_m
-    gy = lo[1] + np.arange(shape[1]) * spacing_m
-    xx, yy = np.meshgrid(gx, gy, indexing='ij')
-    pts = np.column_stack([xx.ravel(), yy.ravel(), np.full(xx.size, altitude_m)])
-    mask = valid_service_points(pts, user, d_max, los).reshape(shape)
+    region = None
+    if method == 'region':
+        region = service_region(user, d_max, altitude_m, los.cuboids)
+        if region.empty:
+            return ServiceArea(user, d_max, altitude_m, center, spacing_m, empty_mask,
+                               region.reason or 'empty service region', region)
+        r = region.radius_m
+    else:
+        inside = los.obstacle_containing(user.position())
+        if inside is not None:
+            return ServiceArea(user, d_max, altitude_m, center, spacing_m, empty_mask,
+                               f'user is inside obstacle {inside} (below its roof)')
+        height = altitude_m - user.z_m
+        if height <= 0.0:
+            return ServiceArea(user, d_max, altitude_m, center, spacing_m, empty_mask,
+                               f'user is at or above the flight altitude {altitude_m} m')
+        r = horizontal_radius_m(d_max, height)
+        if r <= 0.0:
+            return ServiceArea(user, d_max, altitude_m, center, spacing_m, empty_mask,
+                               f'out of range: d_max {d_max:.1f} m < {height:.1f} m height '
+                               'above user')
+    lo = np.floor((center - r) / spacing_m) * spacing_m
+    hi = np.ceil((center + r) / spacing_m) * spacing_m
+    shape = tuple(np.round((hi - lo) / spacing_m).astype(int) + 1)
+    if method == 'region':
+        mask = rasterize(region, lo, spacing_m, shape)
+        inner = rasterize(region.polygon.buffer(-BOUNDARY_CHECK_M), lo, spacing_m, shape)
+        near = np.argwhere(mask & ~inner)
+        if near.size:
+            pts = np.column_stack([lo + near * spacing_m, np.full(len(near), altitude_m)])
+            mask[tuple(near.T)] = valid_service_points(pts, user, d_max, los)
+    else:
+        gx = lo[0] + np.arange(shape[0]) * spacing_m
+        gy = lo[1] + np.arange(shape[1]) * spacing_m
+        xx, yy = np.meshgrid(gx, gy, indexing='ij')
+        pts = np.column_stack([xx.ravel(), yy.ravel(), np.full(xx.size, altitude_m)])
+        mask = valid_service_points(pts, user, d_max, los).reshape(shape)
     reason = None if mask.any() else 'no grid point at the flight altitude has line of sight'
-    return ServiceArea(user, d_max, altitude_m, lo, spacing_m, mask, reason)
+    return ServiceArea(user, d_max, altitude_m, lo, spacing_m, mask, reason, region)

@@ -13,7 +13,7 @@ from typing import List
 
 from .errors import InvalidInputError
 from .frames import geodetic_to_enu, GeodeticOrigin
-from .service_area import GroundUser
+from .users import GroundUser
 
 
 def read_users(path, origin: GeodeticOrigin) -> List[GroundUser]:

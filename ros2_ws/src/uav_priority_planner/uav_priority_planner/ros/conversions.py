@@ -15,7 +15,7 @@ from ..core.frames import GeodeticOrigin
 from ..core.link import LinkBudget
 from ..core.obstacles import CuboidSet, ObstacleMap
 from ..core.plan import Plan, PlannedUser, Waypoint
-from ..core.service_area import GroundUser
+from ..core.users import GroundUser
 from ..core.settings import to_mapping
 
 #: Frame id of every local position.

@@ -21,7 +21,7 @@ from typing import Callable, Optional
 
 import numpy as np
 
-from .en_route import first_service_point, sample_path
+from .en_route import first_service_on_path, sample_path
 from .latency_dp import min_weighted_latency_order, travel_times_s
 from ..config import PlannerSettings
 from ..geometry.los import LosIndex
@@ -162,7 +162,8 @@ def _evaluate(areas, chosen, stops, excluded, above, climb_s, weights, speed_mps
     if len(excluded):
         samples, arc = sample_path(path, spacing_m)
         for k in excluded:
-            hit = first_service_point(samples, arc, areas[k].user, areas[k].d_max_m, los)
+            hit = first_service_on_path(path, samples, arc, areas[k].user, areas[k].d_max_m, los,
+                                        areas[k].region)
             if hit is None:
                 return None
             service[int(k)] = (climb_s + hit[0] / speed_mps, tuple(map(float, hit[1])), True)

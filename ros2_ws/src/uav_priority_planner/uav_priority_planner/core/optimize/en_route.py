@@ -1,14 +1,24 @@
-"""Service on the way: the first point of a flight path from which a user is served."""
+"""
+Service on the way: the first point of a flight path from which a user is served.
+
+With the user's exact service region, the entry point is found by segment-polygon
+intersection (:func:`core.regions.first_entry`), a centimetre inside, and confirmed with
+Algorithm 2; without a region (or should the confirmation fail), the path is sampled.
+"""
 
 from typing import Optional
 
 import numpy as np
 
 from ..geometry.los import LosIndex
-from ..service_area import GroundUser, valid_service_points
+from ..regions import first_entry, ServiceRegion
+from ..service_area import valid_service_points
+from ..users import GroundUser
 
 #: Path samples evaluated per batch while looking for the first valid one.
 _BATCH = 512
+#: How far past the region's boundary the en-route service point is taken [m].
+STEP_INSIDE_M = 0.01
 
 
 def sample_path(path_m: np.ndarray, spacing_m: float) -> tuple:
@@ -70,3 +80,38 @@ def first_service_point(samples_m: np.ndarray, arc_m: np.ndarray, user: GroundUs
             i = int(idx[np.argmax(ok)])
             return float(arc_m[i]), samples_m[i].copy()
     return None
+
+
+def first_service_on_path(path_m: np.ndarray, samples_m: np.ndarray, arc_m: np.ndarray,
+                          user: GroundUser, d_max: float, los: LosIndex,
+                          region: Optional[ServiceRegion] = None) -> Optional[tuple]:
+    """
+    Return (arc length [m], point (3,) [m]) where the path first serves ``user``, or None.
+
+    Parameters
+    ----------
+    path_m : (m, 3) float
+        Path vertices in flight order [m].
+    samples_m, arc_m
+        The path sampled by :func:`sample_path` (used without a region, or as a fallback).
+    user
+        The user.
+    d_max
+        Its largest service distance [m].
+    los
+        Line-of-sight index of the map.
+    region
+        The user's exact service region at the path's altitude, if known.
+
+    """
+    if region is not None:
+        hit = first_entry(path_m, region, step_inside_m=STEP_INSIDE_M)
+        if hit is None:
+            return None
+        arc, point = hit
+        if valid_service_points(point[None, :], user, d_max, los)[0]:
+            return float(arc), np.asarray(point, dtype=float)
+        later = arc_m >= arc
+        found = first_service_point(samples_m[later], arc_m[later], user, d_max, los)
+        return found
+    return first_service_point(samples_m, arc_m, user, d_max, los)
