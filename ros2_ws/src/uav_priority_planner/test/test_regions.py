@@ -16,8 +16,8 @@ from uav_priority_planner.core.regions import (
     service_region_stack, ServiceRegion)
 from uav_priority_planner.core.scenario import random_users
 from uav_priority_planner.core.service_area import service_area_grid
-from uav_priority_planner.core.users import GroundUser
 from uav_priority_planner.core.synthetic import synthetic_downtown
+from uav_priority_planner.core.users import GroundUser
 
 LINK = LinkBudget()
 #: Brute-force samples per scene.

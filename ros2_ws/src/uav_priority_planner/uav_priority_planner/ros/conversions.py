@@ -15,8 +15,8 @@ from ..core.frames import GeodeticOrigin
 from ..core.link import LinkBudget
 from ..core.obstacles import CuboidSet, ObstacleMap
 from ..core.plan import Plan, PlannedUser, Waypoint
-from ..core.users import GroundUser
 from ..core.settings import to_mapping
+from ..core.users import GroundUser
 
 #: Frame id of every local position.
 MAP_FRAME = 'map'
