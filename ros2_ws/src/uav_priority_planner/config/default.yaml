@@ -8,6 +8,12 @@ origin:
 buildings:
   level_height_m: 3.0  # height of one building:levels storey [m]
   default_height_m: 12.0  # height of a building with neither height nor building:levels [m]
+  building_parts: true  # also import building:part features (OSM, GeoJSON), each its own obstacle
+  cover_tolerance: 0.15  # extra footprint area a building's cuboids may add before it is split into more cuboids, as a fraction of its footprint area [-]
+  max_cuboids_per_building: 8  # most cuboids covering one building [-]; 1: its minimum rotated rectangle
+  mesh_up_axis: z  # up axis of mesh files (OBJ/STL/PLY/glTF): z (x east, y north) or y (x east, -z north: Blender glTF export)
+  mesh_origin_lat_deg: null  # latitude of a mesh file's (0, 0, 0) [deg]; null: the map origin
+  mesh_origin_lon_deg: null  # longitude of a mesh file's (0, 0, 0) [deg]; null: the map origin
 uav:
   altitude_m: null  # flight altitude in the map frame [m]; null: tallest obstacle + altitude_margin_m
   altitude_margin_m: 10.0  # margin over the tallest obstacle [m]

@@ -45,15 +45,67 @@ def _local_area_m2(lons, lats) -> float:
     return 0.5 * abs(float(np.dot(x, np.roll(y, -1)) - np.dot(y, np.roll(x, -1))))
 
 
-def _assert_cuboids_cover(obstacle_map) -> None:
-    rects = obstacle_map.cuboids.footprints()
-    prints = np.array([b.footprint for b in obstacle_map.buildings], dtype=object)
-    inside = shapely.contains(shapely.buffer(rects, 1e-6), prints)
-    assert inside.all(), [obstacle_map.buildings[i].building_id for i in np.flatnonzero(~inside)]
-    assert list(obstacle_map.cuboids.building_ids) == [
-        b.building_id for b in obstacle_map.buildings]
-    assert np.allclose(obstacle_map.cuboids.top_m, [b.top_m for b in obstacle_map.buildings])
-    assert np.allclose(obstacle_map.cuboids.base_m, [b.base_m for b in obstacle_map.buildings])
+def _union(polys):
+    """
+    Pairwise fold of unions, checked to cover every input (predicates, not overlays).
+
+    shapely.union_all (GEOS 3.14.1) can drop a polygon, see libgeos/geos#965.
+    """
+    polys = list(polys)
+    union = polys[0]
+    for p in polys[1:]:
+        union = union.union(p)
+    grown = shapely.buffer(union, 1e-9)
+    assert all(grown.covers(p) for p in polys)
+    assert union.area <= sum(p.area for p in polys) * (1 + 1e-12)
+    return union
+
+
+def _inside_rects(points, c, mine, tol=1e-6):
+    """Whether each point (n, 2) lies in one of the cuboids ``mine`` of CuboidSet ``c``."""
+    inside = np.zeros(len(points), dtype=bool)
+    for i in mine:
+        d = points - c.center_xy_m[i]
+        cos, sin = math.cos(c.yaw_rad[i]), math.sin(c.yaw_rad[i])
+        a = d[:, 0] * cos + d[:, 1] * sin
+        b = -d[:, 0] * sin + d[:, 1] * cos
+        inside |= (np.abs(a) <= c.length_m[i] / 2 + tol) & (np.abs(b) <= c.width_m[i] / 2 + tol)
+    return inside
+
+
+def _assert_cuboids_cover(obstacle_map, max_per_building=None) -> None:
+    """Each building's cuboids (those with its id) contain its footprint and share its heights."""
+    c = obstacle_map.cuboids
+    rects = c.footprints()
+    ids = np.array(c.building_ids, dtype=object)
+    building_ids = [b.building_id for b in obstacle_map.buildings]
+    assert len(set(building_ids)) == len(building_ids)
+    # Cuboids come building by building, in the buildings' order.
+    assert list(dict.fromkeys(c.building_ids)) == building_ids
+    if max_per_building is None:
+        max_per_building = MapOptions().max_cuboids_per_building
+    rng = np.random.default_rng(0)
+    uncovered = []
+    for b in obstacle_map.buildings:
+        mine = np.flatnonzero(ids == b.building_id)
+        assert 1 <= mine.size <= max_per_building
+        # shapely, 1e-6 m tolerance.
+        if not shapely.buffer(_union(rects[mine]), 1e-6).contains(b.footprint):
+            uncovered.append(b.building_id)
+        # Independently of GEOS overlays: every vertex and 50 random points of the footprint
+        # lie in one of the building's rectangles.
+        points = shapely.get_coordinates(b.footprint)
+        minx, miny, maxx, maxy = b.footprint.bounds
+        sample = rng.uniform((minx, miny), (maxx, maxy), (200, 2))
+        sample = sample[shapely.contains_xy(b.footprint, sample[:, 0], sample[:, 1])][:50]
+        assert _inside_rects(np.vstack([points, sample]), c, mine).all(), b.building_id
+        assert np.all(c.top_m[mine] == b.top_m) and np.all(c.base_m[mine] == b.base_m)
+    assert not uncovered, uncovered
+    cover = obstacle_map.cover_stats
+    assert cover.cuboids == len(c) and cover.buildings == len(obstacle_map.buildings)
+    assert cover.extra_area_m2 >= -1e-6 * cover.footprint_area_m2
+    if obstacle_map.stats is not None:
+        assert obstacle_map.stats.cuboids == len(c)
 
 
 def _reference_top(tags: dict, options: MapOptions):
@@ -249,11 +301,18 @@ def test_osm_bowtie_is_made_valid(tmp_path):
 
 # --- real data ---------------------------------------------------------------------------
 
+def _osm_building(tags, parts=True):
+    """Independent rule: building (or building:part) set to anything but no."""
+    keys = ('building', 'building:part') if parts else ('building',)
+    return any(tags.get(k, 'no') != 'no' for k in keys)
+
+
 class _IndependentCount(osmium.SimpleHandler):
     """Count building areas and keep their tags and geodesic areas, straight from osmium."""
 
-    def __init__(self):
+    def __init__(self, parts=True):
         super().__init__()
+        self.parts = parts
         self.tags = {}
         self.geodesic_m2 = {}
         self.complete_ways = set()
@@ -264,15 +323,15 @@ class _IndependentCount(osmium.SimpleHandler):
     def way(self, w):
         if all(n.location.valid() for n in w.nodes):
             self.complete_ways.add(w.id)
-        elif w.is_closed() and w.tags.get('building', 'no') != 'no':
+        elif w.is_closed() and _osm_building(w.tags, self.parts):
             self.building_ways_missing_nodes += 1
 
     def relation(self, r):
-        if r.tags.get('type') == 'multipolygon' and r.tags.get('building', 'no') != 'no':
+        if r.tags.get('type') == 'multipolygon' and _osm_building(r.tags, self.parts):
             self.building_relations[r.id] = [m.ref for m in r.members if m.type == 'w']
 
     def area(self, a):
-        if a.tags.get('building', 'no') == 'no':
+        if not _osm_building(a.tags, self.parts):
             return
         key = f'{"way" if a.from_way() else "relation"}/{a.orig_id()}'
         self.tags[key] = dict(a.tags)
@@ -290,30 +349,41 @@ def test_helsinki_default_map():
 
     truth = _IndependentCount()
     truth.apply_file(str(path), locations=True)
-    # 446 building areas: 385 closed ways and 61 multipolygon relations, each one polygon.
-    assert len(truth.tags) == 446
+    # 572 building areas (439 tagged building only, 126 building:part only, 7 both): 500
+    # closed ways and 72 multipolygon relations, each one polygon.
+    assert len(truth.tags) == 572
+    assert sum(k.startswith('way/') for k in truth.tags) == 500
+    kinds = Counter((_osm_building(t, False), 'building:part' in t) for t in truth.tags.values())
+    assert kinds == {(True, False): 439, (False, True): 126, (True, True): 7}
     sources = Counter(_reference_top(t, options)[0] for t in truth.tags.values())
-    # Independent count: 16 carry a parseable height (all 16 height values parse, e.g.
-    # '12.13 m'); 149 carry building:levels, 11 of them also a height, so 138 use the levels;
-    # the remaining 292 get the default height.
-    assert sources == {'height': 16, 'levels': 138, 'default': 292}
-    print(f'\nHelsinki: {m.stats}, over-coverage {m.over_coverage_pct():.1f} %, '
-          f'load {elapsed:.3f} s')
+    # Independent count: 34 carry a parseable height (e.g. '12.13 m', '48.5 m'); 232 use
+    # building:levels; the remaining 306 get the default height.
+    assert sources == {'height': 34, 'levels': 232, 'default': 306}
+    # Two parts have building:levels == building:min_level (way/90615218: 2 and 2,
+    # way/206520338: 1 and 1): zero height, skipped as invalid.
+    zero = [k for k, t in truth.tags.items() if 'height' not in t
+            and t.get('building:levels') is not None
+            and t.get('building:levels') == t.get('building:min_level')]
+    assert sorted(zero) == ['way/206520338', 'way/90615218']
+    print(f'\nHelsinki: {m.stats}, {m.cover_stats}, over-coverage '
+          f'{m.over_coverage_pct():.2f} %, load {elapsed:.3f} s')
 
-    # Every building area is imported. Four dome parts of the cathedral (building:part,
+    # Every other building area is imported. Four dome parts of the cathedral (building:part,
     # min_height=18, no height or levels) would have a defaulted top (12 m) below their base;
     # the default height is applied above the base instead (18 + 12 m), so none is skipped.
-    assert m.stats.buildings == 446 == len(m.buildings) == len(m.cuboids)
-    # osmium makes no area of the buildings the extract cuts: 48 closed building ways with
-    # nodes outside the file and 6 of the 67 building multipolygons with a member way missing
+    assert m.stats.buildings == 570 == len(m.buildings)
+    assert {b.building_id.split('#')[0] for b in m.buildings} == set(truth.tags) - set(zero)
+    # osmium makes no area of the buildings the extract cuts: 54 closed building ways with
+    # nodes outside the file and 6 of the 78 building multipolygons with a member way missing
     # or incomplete. The importer counts them as skipped.
     incomplete = [r for r, members in truth.building_relations.items()
                   if not all(w in truth.complete_ways for w in members)]
     assert (truth.building_ways_missing_nodes, len(truth.building_relations),
-            len(incomplete)) == (48, 67, 6)
-    assert m.stats.skipped == {'missing node locations': 48, 'incomplete multipolygon': 6}
+            len(incomplete)) == (54, 78, 6)
+    assert m.stats.skipped == {'missing node locations': 54, 'incomplete multipolygon': 6,
+                               'invalid height': 2}
     assert (m.stats.height_from_tag, m.stats.height_from_levels,
-            m.stats.height_defaulted) == (16, 138, 292)
+            m.stats.height_defaulted, m.stats.height_from_geometry) == (34, 230, 306, 0)
     domes = [b for b in m.buildings
              if truth.tags[b.building_id.split('#')[0]].get('min_height') == '18'
              and 'height' not in truth.tags[b.building_id.split('#')[0]]]
@@ -334,7 +404,42 @@ def test_helsinki_default_map():
     assert abs(m.origin.lat_deg - 60.16) < 0.05 and abs(m.origin.lon_deg - 24.94) < 0.05
     assert m.origin.alt_m == 0.0
     assert m.source == str(path)
-    assert 0.0 < m.over_coverage_pct() < 100.0
+    # The cover: 8.0 % extra footprint area with 1383 cuboids (2.4 per building), measured
+    # with the pinned shapely 2.2 / GEOS 3.14.1 (slack for numerical differences).
+    assert m.stats.cuboids == len(m.cuboids)
+    assert len(m.cuboids) == pytest.approx(1383, rel=0.02)
+    assert m.over_coverage_pct() == pytest.approx(7.98, abs=0.1)
+    assert m.over_coverage_pct() <= 100.0 * options.cover_tolerance
+
+
+def test_helsinki_cover_against_one_rectangle_per_building():
+    """Without parts, as before: one rectangle per building over-covers by 34.7 %."""
+    path = default_map_path()
+    one = load_map(path, MapOptions(building_parts=False, max_cuboids_per_building=1))
+    assert one.stats.buildings == len(one.cuboids) == 446
+    assert one.stats.skipped == {'missing node locations': 48, 'incomplete multipolygon': 6}
+    assert one.over_coverage_pct() == pytest.approx(34.72, abs=0.01)
+    # Same as the sum of the rectangles' areas over the sum of the footprints' areas.
+    exact = sum(b.footprint.area for b in one.buildings)
+    rects = float(np.sum(one.cuboids.length_m * one.cuboids.width_m))
+    assert one.over_coverage_pct() == pytest.approx(100.0 * (rects / exact - 1.0), rel=1e-9)
+    _assert_cuboids_cover(one, 1)
+    rows = []
+    for tolerance in (0.05, 0.15, 0.25, 0.5):
+        m = load_map(path, MapOptions(building_parts=False, cover_tolerance=tolerance))
+        _assert_cuboids_cover(m)
+        rows.append((tolerance, len(m.cuboids), round(m.over_coverage_pct(), 2)))
+    print(f'\nHelsinki buildings only (446): 1 cuboid each 34.72 %; '
+          f'(tolerance, cuboids, over-coverage %): {rows}')
+    # Measured with the pinned shapely 2.2 / GEOS 3.14.1; small numerical differences may
+    # move a cut, hence the slack.
+    expected = [(0.05, 1447, 4.95), (0.15, 1098, 7.80), (0.25, 823, 11.75), (0.5, 560, 20.65)]
+    for (tol, count, pct), (_, want_count, want_pct) in zip(rows, expected):
+        assert count == pytest.approx(want_count, rel=0.02), tol
+        assert pct == pytest.approx(want_pct, abs=0.1), tol
+    # Fewer cuboids, more extra area, as the tolerance grows.
+    assert [r[1] for r in rows] == sorted((r[1] for r in rows), reverse=True)
+    assert [r[2] for r in rows] == sorted(r[2] for r in rows)
 
 
 def test_abu_dhabi_geojson():
@@ -359,6 +464,11 @@ def test_abu_dhabi_geojson():
     print(f'\nAbu Dhabi: independent {dict(sources)}; imported {m.stats}, '
           f'over-coverage {m.over_coverage_pct():.1f} %, load {elapsed:.3f} s')
     assert sources == {'height': 65, 'levels': 689, 'default': 644}
+    # 643 features carry neither height nor building:levels; the 644th default is the
+    # unparseable 'M01' levels value.
+    assert sum('height' not in p and 'building:levels' not in p for p in props) == 643
+    assert [p['building:levels'] for p in props if 'height' not in p
+            and 'building:levels' in p and _reference_top(p, options)[0] == 'default'] == ['M01']
     assert m.stats.buildings == 1398 == len(m.buildings)
     assert m.stats.skipped == {}
     assert (m.stats.height_from_tag, m.stats.height_from_levels,
@@ -376,6 +486,13 @@ def test_abu_dhabi_geojson():
         geodesic = abs(GEOD.polygon_area_perimeter(ring[:, 0], ring[:, 1])[0])
         assert b.footprint.area == pytest.approx(geodesic, rel=1e-3)
     _assert_cuboids_cover(m)
+    # One rectangle per building over-covers by 6.2 %; the cover: 1738 cuboids, 2.9 %
+    # (pinned shapely 2.2 / GEOS 3.14.1; slack for numerical differences).
+    one = load_map(path, MapOptions(max_cuboids_per_building=1))
+    assert one.over_coverage_pct() == pytest.approx(6.2, abs=0.05)
+    assert len(m.cuboids) == m.stats.cuboids == pytest.approx(1738, rel=0.02)
+    assert m.over_coverage_pct() == pytest.approx(2.94, abs=0.1)
+    print(f'Abu Dhabi cover: {m.cover_stats}; 1 per building: {one.over_coverage_pct():.2f} %')
     lon = [c[0] for f in features for c in f['geometry']['coordinates'][0]]
     lat = [c[1] for f in features for c in f['geometry']['coordinates'][0]]
     assert m.origin.lat_deg == pytest.approx((min(lat) + max(lat)) / 2.0, abs=1e-9)
@@ -500,12 +617,42 @@ def test_not_a_feature_collection(tmp_path):
         load_map(path, MapOptions())
 
 
-def test_projected_crs(tmp_path):
-    path = _write_geojson(tmp_path / 'utm.geojson', [_feature([_square(54.0, 24.0)])],
-                          crs={'type': 'name',
-                               'properties': {'name': 'urn:ogc:def:crs:EPSG::32640'}})
-    with pytest.raises(MapLoadError, match='utm.geojson.*EPSG::32640'):
+def test_projected_crs_utm(tmp_path):
+    """A GeoJSON in UTM 40N (urn:ogc:def:crs:EPSG::32640) lands where its lon/lat twin does."""
+    to_utm = pyproj.Transformer.from_crs('EPSG:4326', 'EPSG:32640', always_xy=True)
+    ring = np.array(_square(54.37, 24.49, 0.0004))
+    utm = np.column_stack(to_utm.transform(ring[:, 0], ring[:, 1]))
+    # Hand check of the projection: 54.37 E is 2.63 deg west of zone 40's 57 E meridian.
+    assert 230_000 < utm[0, 0] < 240_000 and 2_700_000 < utm[0, 1] < 2_720_000
+    props = {'building': 'yes', 'height': '30'}
+    projected = _write_geojson(tmp_path / 'utm.geojson', [_feature([utm.tolist()], props)],
+                               crs={'type': 'name',
+                                    'properties': {'name': 'urn:ogc:def:crs:EPSG::32640'}})
+    lonlat = _write_geojson(tmp_path / 'lonlat.geojson', [_feature([ring.tolist()], props)])
+    origin = GeodeticOrigin(24.49, 54.37, 0.0)
+    a = load_map(projected, HAND_OPTIONS, origin).buildings[0]
+    b = load_map(lonlat, HAND_OPTIONS, origin).buildings[0]
+    assert a.footprint.symmetric_difference(b.footprint).area < 1e-6
+    assert a.footprint.area == pytest.approx(
+        _local_area_m2(ring[:, 0], ring[:, 1]), rel=5e-3)
+    assert (a.base_m, a.top_m) == (0.0, 30.0)
+    # The old GeoJSON "EPSG" CRS object names the same CRS.
+    legacy = _write_geojson(tmp_path / 'legacy.geojson', [_feature([utm.tolist()], props)],
+                            crs={'type': 'EPSG', 'properties': {'code': 32640}})
+    c = load_map(legacy, HAND_OPTIONS, origin).buildings[0]
+    assert c.footprint.symmetric_difference(b.footprint).area < 1e-6
+
+
+@pytest.mark.parametrize('crs, shown', [
+    ({'type': 'name', 'properties': {'name': 'EPSG:999999'}}, 'EPSG:999999'),
+    ({'type': 'name', 'properties': {'name': 'my local grid'}}, 'my local grid'),
+    ({'type': 'link', 'properties': {'href': 'http://example.com/crs.prj'}}, 'link'),
+])
+def test_unreadable_crs_is_named(tmp_path, crs, shown):
+    path = _write_geojson(tmp_path / 'odd.geojson', [_feature([_square(54.0, 24.0)])], crs=crs)
+    with pytest.raises(MapLoadError, match='odd.geojson') as err:
         load_map(path, MapOptions())
+    assert shown in str(err.value)
 
 
 def test_empty_feature_collection(tmp_path):

@@ -26,9 +26,27 @@ class MapOptions:
     default_height_m: float = param(
         12.0, 'height of a building with neither height nor building:levels [m]', 0.0, 1000.0,
         True)
+    building_parts: bool = param(
+        True, 'also import building:part features (OSM, GeoJSON), each its own obstacle')
+    cover_tolerance: float = param(
+        0.15, "extra footprint area a building's cuboids may add before it is split into more "
+        'cuboids, as a fraction of its footprint area [-]', 0.0, 100.0)
+    max_cuboids_per_building: int = param(
+        8, 'most cuboids covering one building [-]; 1: its minimum rotated rectangle', 1, 1000)
+    mesh_up_axis: str = param(
+        'z', 'up axis of mesh files (OBJ/STL/PLY/glTF): z (x east, y north) or y (x east, '
+        '-z north: Blender glTF export)', choices=('z', 'y'))
+    mesh_origin_lat_deg: Optional[float] = param(
+        None, "latitude of a mesh file's (0, 0, 0) [deg]; null: the map origin", -90.0, 90.0)
+    mesh_origin_lon_deg: Optional[float] = param(
+        None, "longitude of a mesh file's (0, 0, 0) [deg]; null: the map origin", -180.0,
+        180.0)
 
     def __post_init__(self) -> None:
         check_fields(self)
+        if (self.mesh_origin_lat_deg is None) != (self.mesh_origin_lon_deg is None):
+            raise ConfigError('buildings: give both mesh_origin_lat_deg and mesh_origin_lon_deg,'
+                              ' or neither')
 
 
 @dataclass(frozen=True)

@@ -3,17 +3,20 @@ Obstacle model: buildings (footprint prisms) and the oriented cuboids that cover
 
 All coordinates are in the map's local ENU frame, metres. A building is a vertical prism
 (footprint polygon, base height, top height). The planner works on oriented cuboids
-(centre, length, width, yaw, base, top); each building is covered by cuboids whose union
-contains its footprint, so the cuboid model never invents a line of sight.
+(centre, length, width, yaw, base, top); each building is covered by a few cuboids whose
+union contains its footprint (:mod:`.cover`), so the cuboid model never invents a line of
+sight. ``ObstacleMap.cover_stats`` says how much larger the cover is than the footprints.
 """
 
 from dataclasses import dataclass, field
+import functools
 import math
 from typing import Optional, Sequence
 
 import numpy as np
 import shapely
 
+from .cover import cover_polygon, union_polygons
 from .errors import InvalidInputError
 from .frames import GeodeticOrigin
 
@@ -35,7 +38,8 @@ class Building:
     base_m, top_m
         Bottom and top heights [m], 0 <= base_m < top_m <= MAX_OBSTACLE_HEIGHT_M.
     height_source
-        Where top_m came from: ``height``, ``levels`` or ``default``.
+        Where top_m came from: ``height`` (a tag), ``levels`` (a storey count), ``default``
+        (neither) or ``geometry`` (a 3D model's vertices: CityJSON, meshes).
 
     """
 
@@ -125,41 +129,43 @@ class CuboidSet:
         return cls(np.zeros((0, 2)), z, z, z, z, z, ())
 
     @classmethod
-    def from_buildings(cls, buildings: Sequence[Building]) -> 'CuboidSet':
+    def from_buildings(cls, buildings: Sequence[Building], tolerance: float = 0.15,
+                       max_per_building: int = 8) -> 'CuboidSet':
         """
-        Cover each building by one oriented cuboid: its footprint's minimum rotated rectangle.
+        Cover each building by a few oriented cuboids (:func:`.cover.cover_polygon`).
 
-        The rectangle contains the footprint, so the cover is conservative.
+        Each building's footprint is covered by at most ``max_per_building`` rectangles whose
+        union contains it, so the cover is conservative; each rectangle becomes a cuboid with
+        the building's base and top.
 
         Parameters
         ----------
         buildings
             Buildings in the map frame.
+        tolerance
+            Extra footprint area accepted per building before it is split further, as a
+            fraction of its footprint area [-] (MapOptions.cover_tolerance).
+        max_per_building
+            Most cuboids per building (1: its minimum rotated rectangle).
 
         Returns
         -------
         CuboidSet
-            One cuboid per building, in the same order.
+            The cuboids, building by building in the given order; ``building_ids`` repeats a
+            building's id for each of its cuboids.
 
         """
-        n = len(buildings)
-        center = np.zeros((n, 2))
-        length = np.zeros(n)
-        width = np.zeros(n)
-        yaw = np.zeros(n)
-        for i, b in enumerate(buildings):
-            rect = shapely.minimum_rotated_rectangle(b.footprint)
-            ring = np.asarray(rect.exterior.coords)[:4]
-            e1 = ring[1] - ring[0]
-            e2 = ring[2] - ring[1]
-            center[i] = ring.mean(axis=0)
-            length[i] = max(np.hypot(*e1), 1e-3)
-            width[i] = max(np.hypot(*e2), 1e-3)
-            yaw[i] = math.atan2(e1[1], e1[0])
-        return cls(center, length, width, yaw,
-                   np.array([b.base_m for b in buildings], dtype=float),
-                   np.array([b.top_m for b in buildings], dtype=float),
-                   tuple(b.building_id for b in buildings))
+        rects, base, top, ids = [np.zeros((0, 5))], [], [], []
+        for b in buildings:
+            cover = cover_polygon(b.footprint, tolerance, max_per_building)
+            rects.append(cover.rects)
+            k = len(cover.rects)
+            base += [b.base_m] * k
+            top += [b.top_m] * k
+            ids += [b.building_id] * k
+        r = np.concatenate(rects)
+        return cls(r[:, :2], r[:, 2], r[:, 3], r[:, 4], np.array(base, dtype=float),
+                   np.array(top, dtype=float), tuple(ids))
 
     def corners_xy(self) -> np.ndarray:
         """
@@ -194,10 +200,13 @@ class ImportStats:
     ----------
     buildings
         Buildings imported.
-    height_from_tag, height_from_levels, height_defaulted
-        How each imported building's height was found.
+    height_from_tag, height_from_levels, height_defaulted, height_from_geometry
+        How each imported building's height was found: a ``height`` tag, a storey count, the
+        default height, or a 3D model's vertices.
     skipped
         Features skipped, by reason (reason -> count).
+    cuboids
+        Cuboids made (a building is covered by one or more).
 
     """
 
@@ -206,6 +215,44 @@ class ImportStats:
     height_from_levels: int = 0
     height_defaulted: int = 0
     skipped: dict = field(default_factory=dict)
+    height_from_geometry: int = 0
+    cuboids: int = 0
+
+
+@dataclass(frozen=True)
+class CoverStats:
+    """
+    How much larger a map's cuboid cover is than its building footprints.
+
+    Parameters
+    ----------
+    buildings
+        Buildings of the map.
+    cuboids
+        Cuboids covering them.
+    footprint_area_m2
+        Sum of the buildings' footprint areas [m^2].
+    cover_area_m2
+        Sum over buildings of the area of the union of the building's cuboid footprints
+        [m^2].
+    extra_area_m2
+        cover_area_m2 - footprint_area_m2 [m^2]: area that is blocked in the model but not in
+        the data (>= 0: the cover is conservative).
+
+    """
+
+    buildings: int
+    cuboids: int
+    footprint_area_m2: float
+    cover_area_m2: float
+    extra_area_m2: float
+
+    @property
+    def over_coverage_pct(self) -> float:
+        """Return extra_area_m2 as a percentage of footprint_area_m2 [%]."""
+        if self.footprint_area_m2 <= 0.0:
+            return 0.0
+        return 100.0 * self.extra_area_m2 / self.footprint_area_m2
 
 
 @dataclass(frozen=True)
@@ -224,7 +271,7 @@ class ObstacleMap:
     buildings
         The imported buildings (empty when the map came from cuboids only).
     stats
-        Import statistics (None when the map came from cuboids only).
+        Import statistics (None when the map was not imported from a file).
 
     """
 
@@ -246,10 +293,38 @@ class ObstacleMap:
         """Return the top of the tallest obstacle [m] (0 for an empty map)."""
         return float(self.cuboids.top_m.max()) if len(self.cuboids) else 0.0
 
+    @functools.cached_property
+    def cover_stats(self) -> CoverStats:
+        """
+        Return the cover's over-coverage, building by building.
+
+        Each building's cuboids are those carrying its id; the area of their union (shapely,
+        checked: :func:`.cover.union_polygons`) less the building's footprint area is its
+        extra area. Without buildings (a map made
+        of cuboids only) the areas are 0.
+        """
+        n = len(self.cuboids)
+        if not self.buildings:
+            return CoverStats(0, n, 0.0, 0.0, 0.0)
+        footprint = {}
+        for b in self.buildings:
+            footprint.setdefault(b.building_id, []).append(b.footprint)
+        index = {}
+        for i, bid in enumerate(self.cuboids.building_ids):
+            index.setdefault(bid, []).append(i)
+        rect_area = self.cuboids.length_m * self.cuboids.width_m
+        rects = self.cuboids.footprints()
+        exact = covered = 0.0
+        for bid, prints in footprint.items():
+            exact += prints[0].area if len(prints) == 1 else float(
+                union_polygons(prints)[0].area)
+            mine = index.get(bid, [])
+            if len(mine) == 1:
+                covered += float(rect_area[mine[0]])
+            elif mine:
+                covered += float(union_polygons(rects[mine])[0].area)
+        return CoverStats(len(self.buildings), n, exact, covered, covered - exact)
+
     def over_coverage_pct(self) -> float:
         """Return how much larger the cuboids' footprint area is than the buildings' [%]."""
-        if not self.buildings:
-            return 0.0
-        exact = sum(b.footprint.area for b in self.buildings)
-        covered = float(np.sum(self.cuboids.length_m * self.cuboids.width_m))
-        return 100.0 * (covered - exact) / exact
+        return self.cover_stats.over_coverage_pct

@@ -1,11 +1,23 @@
 """
-Map importers: OSM (``.osm``, ``.osm.pbf``) and GeoJSON files -> ObstacleMap.
+Map importers: OSM, GeoJSON, CityJSON, meshes and the project's cuboid JSON -> ObstacleMap.
 
-``load_map`` reads the building footprints (lon/lat) with the reader for the file's
-extension, finds each building's heights from its OSM-style tags (see :mod:`.tags`), makes
-the footprints valid, projects them to the local ENU frame (:mod:`..frames`) and covers each
-by an oriented cuboid. Skipped features are logged (logger ``uav_priority_planner.maps``)
-and counted in ``ObstacleMap.stats``.
+``load_map`` picks the reader from the file name (and, for ``.json``, the content):
+
+- ``.osm.pbf`` / ``.pbf`` / ``.osm``: OpenStreetMap (:mod:`.osm`, pyosmium);
+- ``.geojson``: a GeoJSON FeatureCollection, lon/lat or in a named CRS (:mod:`.geojson`);
+- ``.city.json``: CityJSON 1.0/1.1/2.0 (:mod:`.cityjson`);
+- ``.json``: any of GeoJSON, CityJSON (``"type": "CityJSON"``) or the project's cuboid file
+  (``"format": "uav-priority-planner/cuboids"``, :mod:`.cuboid_json`), by content;
+- ``.obj`` / ``.stl`` / ``.ply`` / ``.gltf`` / ``.glb``: a mesh in a metric frame
+  (:mod:`.mesh`, trimesh), placed at MapOptions.mesh_origin_lat_deg/lon_deg or at the map
+  origin (a mesh file carries none: without either, an error says so).
+
+Footprints come in lon/lat (meshes: in their metric frame) with their heights (OSM-style tags,
+see :mod:`.tags`, or the 3D geometry); ``load_map`` makes them valid, projects them to the
+local ENU frame (:mod:`..frames`) and covers each building by a few oriented cuboids
+(:mod:`..cover`, MapOptions.cover_tolerance and max_cuboids_per_building). Skipped features
+are logged (logger ``uav_priority_planner.maps``) and counted in ``ObstacleMap.stats``;
+``ObstacleMap.cover_stats`` gives the cuboid count and the over-coverage.
 """
 
 from collections import Counter
@@ -17,19 +29,23 @@ from typing import List, Optional, Sequence
 import numpy as np
 import shapely
 
-from .geojson import read_geojson
+from .cityjson import read_cityjson
+from .cuboid_json import CUBOID_FORMAT, is_cuboid_json, read_cuboid_json, write_cuboid_json
+from .geojson import read_geojson, read_json_file
+from .mesh import MESH_TYPES, read_mesh
 from .osm import read_osm
 from .tags import building_heights, LOGGER, SourceFeature
 from ..config import MapOptions
 from ..errors import MapLoadError
-from ..frames import geodetic_to_enu, GeodeticOrigin
+from ..frames import enu_to_geodetic, geodetic_to_enu, GeodeticOrigin
 from ..obstacles import Building, CuboidSet, ImportStats, ObstacleMap
 
-__all__ = ['default_map_path', 'load_map']
+__all__ = ['default_map_path', 'load_map', 'write_cuboid_json', 'CUBOID_FORMAT']
 
-#: File name suffix -> (reader, OSM format or None), longest suffix first.
-_SUFFIXES = (('.osm.pbf', 'pbf'), ('.pbf', 'pbf'), ('.osm', 'osm'),
-             ('.geojson', None), ('.json', None))
+#: File name suffix -> reader, longest suffix first.
+_SUFFIXES = (('.osm.pbf', 'pbf'), ('.pbf', 'pbf'), ('.osm', 'osm'), ('.geojson', 'geojson'),
+             ('.city.json', 'cityjson'), ('.json', 'json'),
+             *((suffix, 'mesh') for suffix in MESH_TYPES))
 
 
 def default_map_path() -> pathlib.Path:
@@ -69,24 +85,28 @@ def load_map(path: os.PathLike, options: MapOptions,
     Parameters
     ----------
     path
-        ``.osm.pbf`` / ``.pbf`` / ``.osm`` (OpenStreetMap) or ``.geojson`` / ``.json``
-        (FeatureCollection in EPSG:4326).
+        ``.osm.pbf`` / ``.pbf`` / ``.osm`` (OpenStreetMap), ``.geojson`` (FeatureCollection),
+        ``.city.json`` (CityJSON), ``.json`` (GeoJSON, CityJSON or cuboid JSON, by content),
+        ``.obj`` / ``.stl`` / ``.ply`` / ``.gltf`` / ``.glb`` (mesh).
     options
-        Storey and default heights.
+        Storey and default heights, building parts, cover, mesh axes and origin.
     origin
-        Origin of the map frame; None: the centre of the lat/lon bounding box of all
-        imported footprints, at alt 0.
+        Origin of the map frame; None: the file's own (cuboid JSON), the mesh origin of
+        ``options`` (meshes), else the centre of the lat/lon bounding box of all imported
+        footprints, at alt 0.
 
     Returns
     -------
     ObstacleMap
-        One building and one cuboid per polygon part of each usable building feature.
+        One building per polygon part of each usable building feature, each covered by one
+        or more cuboids.
 
     Raises
     ------
     MapLoadError
         If the extension is unknown, the file is missing, unreadable or not of the format
-        its extension says, or it holds no usable building. The message names the file.
+        its extension says, names a CRS pyproj cannot read, is a mesh with no origin given,
+        or holds no usable building. The message names the file.
 
     """
     path = pathlib.Path(path)
@@ -104,21 +124,53 @@ def load_map(path: os.PathLike, options: MapOptions,
             pass
     except OSError as err:
         raise MapLoadError(f'map {path}: cannot read: {err.strerror}') from err
-    if file_format is None:
-        features, skipped = read_geojson(path)
+    frame = None
+    if file_format in ('pbf', 'osm'):
+        features, skipped = read_osm(path, file_format, options.building_parts)
+    elif file_format == 'mesh':
+        frame = _mesh_origin(path, options, origin)
+        features, skipped = read_mesh(path, options.mesh_up_axis)
     else:
-        features, skipped = read_osm(path, file_format)
-    return _assemble(features, skipped, options, origin, str(path))
+        data = read_json_file(path, 'CityJSON' if file_format == 'cityjson' else 'JSON')
+        kind = data.get('type') if isinstance(data, dict) else None
+        if file_format == 'json' and is_cuboid_json(data):
+            obstacle_map = read_cuboid_json(path, data, origin)
+            LOGGER.info('map %s: %d cuboids', path, len(obstacle_map.cuboids))
+            return obstacle_map
+        if file_format == 'cityjson' or (file_format == 'json' and kind == 'CityJSON'):
+            features, skipped = read_cityjson(path, data)
+        elif file_format == 'geojson' or kind == 'FeatureCollection':
+            features, skipped = read_geojson(path, data, options.building_parts)
+        else:
+            raise MapLoadError(f'map {path}: JSON is neither a GeoJSON FeatureCollection, '
+                               f'CityJSON ("type": "CityJSON") nor a {CUBOID_FORMAT} file')
+    return _assemble(features, skipped, options, origin, str(path), frame)
+
+
+def _mesh_origin(path, options: MapOptions, origin: Optional[GeodeticOrigin]) -> GeodeticOrigin:
+    """Return the geodetic position of a mesh file's (0, 0, 0)."""
+    if options.mesh_origin_lat_deg is not None:
+        return GeodeticOrigin(options.mesh_origin_lat_deg, options.mesh_origin_lon_deg, 0.0)
+    if origin is not None:
+        return origin
+    raise MapLoadError(f'map {path}: a mesh file carries no geodetic origin; give '
+                       'buildings.mesh_origin_lat_deg and buildings.mesh_origin_lon_deg, or '
+                       'the map origin (origin.lat_deg, origin.lon_deg)')
 
 
 def _assemble(features: Sequence[SourceFeature], skipped: Counter, options: MapOptions,
-              origin: Optional[GeodeticOrigin], source: str) -> ObstacleMap:
-    """Turn lon/lat building features into an ObstacleMap (heights, validity, projection)."""
+              origin: Optional[GeodeticOrigin], source: str,
+              frame: Optional[GeodeticOrigin] = None) -> ObstacleMap:
+    """
+    Turn building features into an ObstacleMap (heights, validity, projection, cover).
+
+    The features are in lon/lat, or with ``frame`` in the ENU frame of that origin [m].
+    """
     skipped = Counter(skipped)
-    parts_ll: List[shapely.Polygon] = []
+    parts_in: List[shapely.Polygon] = []
     meta = []  # (building id, heights) per polygon part
     for feature in features:
-        heights = building_heights(feature.tags, options, feature.feature_id)
+        heights = feature.heights or building_heights(feature.tags, options, feature.feature_id)
         if not heights.is_valid:
             _skip(skipped, feature.feature_id, 'invalid height',
                   f'base {heights.base_m} m, top {heights.top_m} m ({heights.source})')
@@ -129,25 +181,32 @@ def _assemble(features: Sequence[SourceFeature], skipped: Counter, options: MapO
             continue
         split = feature.split_parts or len(parts) > 1
         for i, part in enumerate(parts):
-            parts_ll.append(part)
+            parts_in.append(part)
             meta.append((f'{feature.feature_id}#{i}' if split else feature.feature_id, heights))
-    if not parts_ll:
+    if not parts_in:
         detail = ', '.join(f'{n} {r}' for r, n in sorted(skipped.items())) or 'none in the file'
         raise MapLoadError(f'map {source}: no usable building (skipped: {detail})')
-    geoms = np.array(parts_ll, dtype=object)
-    if origin is None:
-        lon_min, lat_min, lon_max, lat_max = shapely.total_bounds(geoms)
-        origin = GeodeticOrigin(float((lat_min + lat_max) / 2.0),
-                                float((lon_min + lon_max) / 2.0), 0.0)
+    geoms = np.array(parts_in, dtype=object)
+    if frame is not None:
+        if origin is None:
+            origin = frame
+        projected = geoms if origin == frame else shapely.transform(
+            geoms, lambda xy: _reframe(xy, frame, origin))
+    else:
+        if origin is None:
+            lon_min, lat_min, lon_max, lat_max = shapely.total_bounds(geoms)
+            origin = GeodeticOrigin(float((lat_min + lat_max) / 2.0),
+                                    float((lon_min + lon_max) / 2.0), 0.0)
 
-    def to_enu(lonlat: np.ndarray) -> np.ndarray:
-        x, y, _ = geodetic_to_enu(lonlat[:, 1], lonlat[:, 0], 0.0, origin)
-        return np.column_stack([x, y])
+        def to_enu(lonlat: np.ndarray) -> np.ndarray:
+            x, y, _ = geodetic_to_enu(lonlat[:, 1], lonlat[:, 0], 0.0, origin)
+            return np.column_stack([x, y])
 
-    # One vectorized projection of every ring's vertices.
-    projected = shapely.transform(geoms, to_enu)
+        # One vectorized projection of every ring's vertices.
+        projected = shapely.transform(geoms, to_enu)
     buildings = []
     counts = Counter()
+    seen = Counter()
     for (building_id, heights), footprint in zip(meta, projected):
         pieces = [footprint] if footprint.is_valid else _polygon_parts(footprint)
         pieces = [p for p in pieces if p.area > 0.0]
@@ -155,18 +214,37 @@ def _assemble(features: Sequence[SourceFeature], skipped: Counter, options: MapO
             _skip(skipped, building_id, 'invalid geometry', 'no area once projected')
         for j, piece in enumerate(pieces):
             bid = building_id if len(pieces) == 1 else f'{building_id}.{j}'
+            seen[bid] += 1
+            if seen[bid] > 1:  # a duplicate feature id: keep building ids unique
+                bid = f'{bid}~{seen[bid] - 1}'
             buildings.append(Building(bid, piece, heights.base_m, heights.top_m, heights.source))
             counts[heights.source] += 1
     if not buildings:
         raise MapLoadError(f'map {source}: no usable building (skipped: {dict(skipped)})')
+    cuboids = CuboidSet.from_buildings(buildings, options.cover_tolerance,
+                                       options.max_cuboids_per_building)
     stats = ImportStats(buildings=len(buildings), height_from_tag=counts['height'],
                         height_from_levels=counts['levels'],
-                        height_defaulted=counts['default'], skipped=dict(skipped))
+                        height_defaulted=counts['default'], skipped=dict(skipped),
+                        height_from_geometry=counts['geometry'], cuboids=len(cuboids))
     if skipped:
         LOGGER.warning('map %s: %d buildings imported, skipped %s', source, len(buildings),
                        dict(skipped))
-    return ObstacleMap(origin=origin, cuboids=CuboidSet.from_buildings(buildings),
-                       source=source, buildings=tuple(buildings), stats=stats)
+    obstacle_map = ObstacleMap(origin=origin, cuboids=cuboids, source=source,
+                               buildings=tuple(buildings), stats=stats)
+    cover = obstacle_map.cover_stats
+    LOGGER.info('map %s: %d buildings (heights: %d tag, %d levels, %d default, %d geometry), '
+                '%d cuboids, over-coverage %.1f %%', source, len(buildings), counts['height'],
+                counts['levels'], counts['default'], counts['geometry'], len(cuboids),
+                cover.over_coverage_pct)
+    return obstacle_map
+
+
+def _reframe(xy: np.ndarray, src: GeodeticOrigin, dst: GeodeticOrigin) -> np.ndarray:
+    """Carry ENU points (n, 2) from the frame of ``src`` to that of ``dst`` (at height 0)."""
+    lat, lon, _ = enu_to_geodetic(xy[:, 0], xy[:, 1], 0.0, src)
+    x, y, _ = geodetic_to_enu(lat, lon, 0.0, dst)
+    return np.column_stack([x, y])
 
 
 def _skip(skipped: Counter, feature_id: str, reason: str, detail: str) -> None:

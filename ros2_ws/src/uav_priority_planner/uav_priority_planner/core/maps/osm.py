@@ -1,14 +1,18 @@
 """
 OpenStreetMap reader (XML ``.osm`` and ``.osm.pbf``), via pyosmium.
 
-Buildings are closed ways and multipolygon relations tagged ``building`` with any value but
-``no``. Relations are assembled by osmium's area handler (the ``area`` callback); closed ways
-are read directly from their node locations (the ``way`` callback), because osmium's area
-assembler silently drops a self-intersecting ring (``load_map`` repairs it with
-shapely.make_valid instead) and a way with nodes missing from the file. Ways with missing
-nodes (typically cut by the extract's boundary) and relations osmium cannot assemble are
-skipped and counted. This module only reads: it returns the footprints in lon/lat with their
-tags; :func:`uav_priority_planner.core.maps.load_map` turns them into an ObstacleMap.
+Buildings are closed ways and multipolygon relations tagged ``building`` or
+``building:part`` (the parts of a Simple 3D Buildings model, each with its own heights;
+MapOptions.building_parts turns them off) with any value but ``no``. A building and its parts
+overlap: both are kept, the union of their cuboids is the obstacle. Relations are assembled by
+osmium's area handler (the ``area`` callback); closed ways are read directly from their node
+locations (the ``way`` callback), because osmium's area assembler silently drops a
+self-intersecting ring (``load_map`` repairs it with shapely.make_valid instead) and a way
+with nodes missing from the file. Ways with missing nodes (typically cut by the extract's
+boundary) and relations osmium cannot assemble are skipped and counted, and so is a way
+tagged as a building that does not close and is no member of a multipolygon. This module
+only reads: it returns the footprints in lon/lat with their tags;
+:func:`uav_priority_planner.core.maps.load_map` turns them into an ObstacleMap.
 """
 
 from collections import Counter
@@ -28,16 +32,22 @@ _AREA_RELATIONS = ('multipolygon', 'boundary')
 class _BuildingHandler(osmium.SimpleHandler):
     """Collect building footprints as lon/lat shapely geometries."""
 
-    def __init__(self) -> None:
+    def __init__(self, parts: bool) -> None:
         super().__init__()
+        self.parts = parts
         self.features: List[SourceFeature] = []
         self.skipped: Counter = Counter()
         self.relations: Set[int] = set()  # building multipolygon relations in the file
         self.assembled: Set[int] = set()  # those osmium turned into an area
+        self.open_ways: Set[int] = set()  # building ways that do not close
+        self.members: Set[int] = set()  # ways of any multipolygon relation
         self._wkb = osmium.geom.WKBFactory()
 
     def way(self, way) -> None:
-        if not (is_building(way.tags) and way.is_closed()):
+        if not is_building(way.tags, self.parts):
+            return
+        if not way.is_closed():
+            self.open_ways.add(way.id)
             return
         feature_id = f'way/{way.id}'
         try:
@@ -52,11 +62,14 @@ class _BuildingHandler(osmium.SimpleHandler):
         self.features.append(SourceFeature(feature_id, shapely.Polygon(ring), _tags(way), False))
 
     def relation(self, relation) -> None:
-        if relation.tags.get('type') in _AREA_RELATIONS and is_building(relation.tags):
+        if relation.tags.get('type') not in _AREA_RELATIONS:
+            return
+        self.members.update(m.ref for m in relation.members if m.type == 'w')
+        if is_building(relation.tags, self.parts):
             self.relations.add(relation.id)
 
     def area(self, area) -> None:
-        if area.from_way() or not is_building(area.tags):
+        if area.from_way() or not is_building(area.tags, self.parts):
             return
         self.assembled.add(area.orig_id())
         feature_id = f'relation/{area.orig_id()}'
@@ -76,7 +89,8 @@ def _tags(obj) -> dict:
     return {k: obj.tags[k] for k in BUILDING_KEYS if k in obj.tags}
 
 
-def read_osm(path: os.PathLike, file_format: str) -> Tuple[List[SourceFeature], Counter]:
+def read_osm(path: os.PathLike, file_format: str,
+             parts: bool = True) -> Tuple[List[SourceFeature], Counter]:
     """
     Read the building footprints of an OSM file.
 
@@ -86,6 +100,8 @@ def read_osm(path: os.PathLike, file_format: str) -> Tuple[List[SourceFeature], 
         The file.
     file_format
         ``pbf`` or ``osm`` (XML), as given by the file name.
+    parts
+        Whether ``building:part`` features are buildings too.
 
     Returns
     -------
@@ -98,7 +114,7 @@ def read_osm(path: os.PathLike, file_format: str) -> Tuple[List[SourceFeature], 
         If the file cannot be read or is not a valid file of that format.
 
     """
-    handler = _BuildingHandler()
+    handler = _BuildingHandler(parts)
     try:
         handler.apply_file(osmium.io.File(str(path), file_format), locations=True)
     except RuntimeError as err:
@@ -107,4 +123,6 @@ def read_osm(path: os.PathLike, file_format: str) -> Tuple[List[SourceFeature], 
     for rel_id in sorted(handler.relations - handler.assembled):
         handler._skip(f'relation/{rel_id}', 'incomplete multipolygon',
                       'members missing from the file or rings that do not close')
+    for way_id in sorted(handler.open_ways - handler.members):
+        handler._skip(f'way/{way_id}', 'unclosed ring', 'the way does not close')
     return handler.features, handler.skipped

@@ -1,11 +1,14 @@
 """
 OSM-style building tags -> heights, shared by every map importer.
 
-The keys are OpenStreetMap's: ``height`` and ``min_height`` (lengths, metres unless a unit
-says otherwise), ``building:levels`` and ``building:min_level`` (storey counts). A building's
-top is its ``height``, else ``building:levels`` x the storey height, else its base + the
-default height; its base is ``min_height``, else ``building:min_level`` x the storey height,
-else 0. A value that does not parse falls back to the next rule.
+A building is a feature tagged ``building`` or (unless MapOptions.building_parts is off)
+``building:part``, with any value but ``no``. The keys are OpenStreetMap's: ``height`` and
+``min_height`` (lengths, metres unless a unit says otherwise), ``building:levels`` and
+``building:min_level`` (storey counts). A building's top is its ``height``, else
+``building:levels`` x the storey height, else its base + the default height; its base is
+``min_height``, else ``building:min_level`` x the storey height, else 0. A value that does
+not parse falls back to the next rule. Formats with 3D geometry (CityJSON, meshes) give the
+heights directly (``SourceFeature.heights``).
 """
 
 from dataclasses import dataclass
@@ -26,7 +29,8 @@ LOGGER = logging.getLogger('uav_priority_planner.maps')
 FOOT_M = 0.3048
 
 #: The tags an importer needs to keep.
-BUILDING_KEYS = ('building', 'height', 'min_height', 'building:levels', 'building:min_level')
+BUILDING_KEYS = ('building', 'building:part', 'height', 'min_height', 'building:levels',
+                 'building:min_level')
 
 _NUM = r'[+-]?(?:\d+(?:\.\d*)?|\.\d+)'
 _METRES = re.compile(rf'^\s*({_NUM})\s*(?:m|metres?|meters?)?\s*$', re.IGNORECASE)
@@ -51,6 +55,8 @@ class SourceFeature:
         The feature's tags (at least the :data:`BUILDING_KEYS` it has).
     split_parts
         Whether every polygon part gets a ``#i`` id suffix even when there is one.
+    heights
+        Base and top known from the geometry (3D formats); None: found from ``tags``.
 
     """
 
@@ -58,6 +64,7 @@ class SourceFeature:
     geometry: shapely.Geometry
     tags: Mapping
     split_parts: bool = False
+    heights: Optional['Heights'] = None
 
 
 @dataclass(frozen=True)
@@ -70,7 +77,8 @@ class Heights:
     base_m, top_m
         Bottom and top heights above the ground [m].
     source
-        ``height`` (the tag), ``levels`` (``building:levels``) or ``default``.
+        ``height`` (the tag), ``levels`` (``building:levels``), ``default`` or ``geometry``
+        (a 3D model's vertices).
 
     """
 
@@ -146,10 +154,28 @@ def parse_number(value) -> Optional[float]:
     return None
 
 
-def is_building(tags: Mapping) -> bool:
-    """Return whether ``building`` is set to anything but ``no``."""
-    value = tags.get('building')
-    return value is not None and value != 'no'
+def is_building(tags: Mapping, parts: bool = True) -> bool:
+    """
+    Return whether ``building`` (or, with ``parts``, ``building:part``) is set, but not to no.
+
+    Parameters
+    ----------
+    tags
+        The feature's tags.
+    parts
+        Whether a ``building:part`` counts.
+
+    Returns
+    -------
+    bool
+        Whether the feature is a building (or a building part).
+
+    """
+    for key in ('building', 'building:part') if parts else ('building',):
+        value = tags.get(key)
+        if value is not None and value != 'no':
+            return True
+    return False
 
 
 def building_heights(tags: Mapping, options: MapOptions, feature_id: str = '') -> Heights:
