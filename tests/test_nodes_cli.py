@@ -9,7 +9,11 @@ import subprocess
 import pytest
 import rclpy
 from rclpy.context import Context
+import shapely
 
+from uav_priority_planner.core.config import MapOptions
+from uav_priority_planner.core.frames import enu_to_geodetic, GeodeticOrigin
+from uav_priority_planner.core.maps import load_map
 from uav_priority_planner.core.users import GroundUser
 from uav_priority_planner.ros.client import PlannerClient
 
@@ -100,7 +104,6 @@ def test_bringup_runs_the_graph_and_stops_on_sigint(ros_env):
 
 def _square_building_geojson(path, origin, half_m=10.0, height_m=20.0):
     """Write a GeoJSON with one square building centred on ``origin`` (lat, lon)."""
-    from uav_priority_planner.core.frames import enu_to_geodetic, GeodeticOrigin
     o = GeodeticOrigin(*origin, 0.0)
     xs = [-half_m, half_m, half_m, -half_m, -half_m]
     ys = [-half_m, -half_m, half_m, half_m, -half_m]
@@ -140,3 +143,46 @@ def test_los_command_names_a_bad_row(tmp_path):
                           capture_output=True, text=True, timeout=120)
     assert proc.returncode == 2
     assert 'seg.csv, row 1: expected 6 numbers' in proc.stderr
+
+
+def test_regions_command_writes_wgs84_regions_by_hand(tmp_path):
+    origin = GeodeticOrigin(25.3, 51.5, 0.0)
+    _square_building_geojson(tmp_path / 'one.geojson', (25.3, 51.5))
+    users = tmp_path / 'users.csv'
+    users.write_text('id,x_m,y_m,w\nu1,-30,0,0.5\ninside,0,0,0.5\n')
+    out = tmp_path / 'regions.geojson'
+    proc = subprocess.run([_exe('uav-planner'), 'regions', '--map', str(tmp_path / 'one.geojson'),
+                           '--users', str(users), '--altitude-m', '60', '--origin', '25.3,51.5',
+                           '--out', str(out)], capture_output=True, text=True, timeout=120)
+    assert proc.returncode == 0, proc.stderr
+    data = json.loads(out.read_text())
+    assert data['origin'] == origin.to_dict() and data['altitude_m'] == 60.0
+    u1, inside = data['features']
+    assert u1['properties']['id'] == 'u1' and u1['properties']['reason'] is None
+    region = shapely.geometry.shape(u1['geometry'])
+
+    def lonlat(x, y):
+        lat, lon, _ = enu_to_geodetic(x, y, 0.0, origin)
+        return shapely.Point(float(lon), float(lat))
+
+    # User at (-30, 0) on the ground, 20 m tall box [-10, 10]^2, UAV at 60 m: the segment to
+    # X is at or below 20 m over its first third, so X = (40, 0) is shadowed (the third ends
+    # at x = -6.7, inside the box) and X = (-30, 0), straight above the user, is served.
+    assert region.contains(lonlat(-30.0, 0.0))
+    assert not region.contains(lonlat(40.0, 0.0))
+    assert region.contains(lonlat(-30.0, 100.0))
+    assert inside['geometry'] is None and 'inside obstacle' in inside['properties']['reason']
+
+
+def test_simplify_command_writes_a_loadable_cuboid_map(tmp_path):
+    _square_building_geojson(tmp_path / 'one.geojson', (25.3, 51.5))
+    out = tmp_path / 'one.cuboids.json'
+    proc = subprocess.run([_exe('uav-planner'), 'simplify', '--map', str(tmp_path / 'one.geojson'),
+                           '--height-tolerance-m', '5', '--out', str(out)],
+                          capture_output=True, text=True, timeout=120)
+    assert proc.returncode == 0, proc.stderr
+    assert 'cuboids: 1 -> 1' in proc.stdout and 'added 0 m3' in proc.stdout
+    back = load_map(out, MapOptions())
+    assert len(back.cuboids) == 1
+    assert back.cuboids.top_m[0] == 20.0
+    assert abs(back.cuboids.length_m[0] * back.cuboids.width_m[0] - 400.0) < 0.01

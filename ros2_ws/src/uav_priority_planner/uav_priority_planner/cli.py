@@ -2,9 +2,10 @@
 ``uav-planner``: the project's command line.
 
 Subcommands: ``plan`` (the main job without ROS), ``los`` (line of sight of segments),
-``regions`` (each user's exact service region, as GeoJSON), ``scenario`` (seeded users and
-station for a map), ``vehicle`` (a MAVSDK vehicle that receives missions) and ``demo`` (the
-whole ROS pipeline on the embedded Helsinki map).
+``regions`` (each user's exact service region, as GeoJSON), ``simplify`` (the paper's model
+reduction, to cuboid JSON), ``scenario`` (seeded users and station for a map), ``vehicle`` (a
+MAVSDK vehicle that receives missions) and ``demo`` (the whole ROS pipeline on the embedded
+Helsinki map).
 Every command that reads or writes local metres takes ``--origin LAT,LON[,ALT]`` (or the
 config's ``origin``); without it the origin is the centre of the map, and it is printed and
 recorded in every output.
@@ -40,8 +41,8 @@ def _origin_arg(text: str) -> GeodeticOrigin:
 
 
 def _add_map_args(p: argparse.ArgumentParser) -> None:
-    p.add_argument('--map', help='map file (.osm.pbf, .osm, .geojson); default: the embedded '
-                   'Helsinki extract')
+    p.add_argument('--map', help='map file (.osm.pbf, .osm, .geojson, CityJSON, a mesh, cuboid '
+                   'JSON); default: the embedded Helsinki extract')
     p.add_argument('--config', help='YAML config file (defaults: see README)')
     p.add_argument('--origin', type=_origin_arg, metavar='LAT,LON[,ALT]',
                    help='geodetic origin of the local frame (default: config, else map centre)')
@@ -163,6 +164,24 @@ def _cmd_regions(ns) -> int:
     return 0
 
 
+def _cmd_simplify(ns) -> int:
+    import dataclasses
+
+    from .core.maps.cuboid_json import write_cuboid_json
+    from .core.simplify import simplify
+    config = load_config(ns.config)
+    obstacle_map = _load_map(ns, config)
+    merged, report = simplify(obstacle_map.cuboids, ns.height_tolerance_m, ns.gap_m,
+                              ns.max_area_growth)
+    write_cuboid_json(dataclasses.replace(obstacle_map, cuboids=merged, buildings=()), ns.out)
+    print(f'cuboids: {report.count_before} -> {report.count_after}; union volume '
+          f'{report.union_volume_before_m3:.0f} -> {report.union_volume_after_m3:.0f} m3 '
+          f'(added {report.added_volume_m3:.0f} m3, '
+          f'{100.0 * report.added_volume_m3 / max(report.union_volume_before_m3, 1e-9):.1f} %);'
+          f' wrote {ns.out}')
+    return 0
+
+
 def _cmd_scenario(ns) -> int:
     from .core.scenario import random_users, roof_station_xy, write_scenario_config
     from .core.users_io import write_users_csv
@@ -201,6 +220,15 @@ def _parser() -> argparse.ArgumentParser:
     r.add_argument('--users', required=True, help='users file (.csv or .json)')
     r.add_argument('--altitude-m', type=float, required=True, help='UAV altitude [m]')
     r.add_argument('--out', required=True, help='GeoJSON file to write')
+    m = sub.add_parser('simplify', help='merge touching cuboids of similar height (cuboid JSON)')
+    _add_map_args(m)
+    m.add_argument('--height-tolerance-m', type=float, required=True,
+                   help="largest spread of the merged cuboids' tops [m]")
+    m.add_argument('--gap-m', type=float, default=0.0,
+                   help='footprints this close count as touching [m]')
+    m.add_argument('--max-area-growth', type=float,
+                   help='refuse merges growing the footprint area by more than this fraction')
+    m.add_argument('--out', required=True, help='cuboid JSON to write (a map load_map reads)')
     c = sub.add_parser('scenario', help='seeded users on open ground and a station on a roof')
     _add_map_args(c)
     c.add_argument('--n-users', type=int, default=12)
@@ -225,7 +253,7 @@ def main(argv=None) -> int:
         return vehicle_main(argv[1:])
     ns = _parser().parse_args(argv)
     commands = {'plan': _cmd_plan, 'los': _cmd_los, 'regions': _cmd_regions,
-                'scenario': _cmd_scenario}
+                'simplify': _cmd_simplify, 'scenario': _cmd_scenario}
     try:
         if ns.command in commands:
             return commands[ns.command](ns)
