@@ -1,12 +1,19 @@
 """
-Exact line of sight between 3D segments and oriented cuboids, vectorized.
+Exact line of sight between 3D segments and oriented cuboids.
 
 A segment P(s) = A + s (B - A), s in [0, 1], is blocked by a cuboid when it meets the closed
 box inflated by ``LOS_TOLERANCE_M`` (so touching a face, an edge or a corner is blocked).
 The test is the slab method in each cuboid's own frame (x along its length, y along its
-width, z up), with the axis-parallel cases handled without dividing by zero. Candidate
-(segment, cuboid) pairs come from a shapely STRtree over the inflated footprints queried
-with the segments' 2D projections, so only cuboids a segment passes over are tested.
+width, z up), with the axis-parallel cases handled without dividing by zero.
+
+Two backends run that same test with the same floating-point operations and give the same
+answers; they differ in how they pick the (segment, cuboid) pairs to test:
+
+- ``'numba'`` (default): a compiled kernel (:mod:`.los_kernel`) walks each segment through a
+  uniform 2D grid over the cuboids from its lower end, skips cells lower than the segment,
+  and stops at the first hit; parallel over segments.
+- ``'strtree'``: the reference, vectorized numpy; candidate pairs come from a shapely STRtree
+  over the inflated footprints queried with the segments' 2D projections.
 """
 
 from typing import Optional
@@ -14,12 +21,16 @@ from typing import Optional
 import numpy as np
 import shapely
 
+from .los_kernel import blocked_kernel, build_grid, LosGrid, pack_cuboids
 from ..constants import LOS_TOLERANCE_M
 from ..errors import InvalidInputError
 from ..obstacles import CuboidSet
 
 #: Segments per STRtree query batch (bounds peak memory).
 _CHUNK = 65536
+
+#: The backends of :class:`LosIndex`.
+BACKENDS = ('numba', 'strtree')
 
 
 class LosIndex:
@@ -31,13 +42,28 @@ class LosIndex:
     cuboids
         The obstacles.
     tolerance_m
-        Inflation of every cuboid [m]; contact within it counts as blocked.
+        Inflation of every cuboid [m], >= 0; contact within it counts as blocked.
+    backend
+        ``'numba'`` (the compiled grid walk) or ``'strtree'`` (the numpy reference); both
+        give the same answers.
+
+    Raises
+    ------
+    InvalidInputError
+        If the backend is unknown or the tolerance is negative or not finite.
 
     """
 
-    def __init__(self, cuboids: CuboidSet, tolerance_m: float = LOS_TOLERANCE_M) -> None:
+    def __init__(self, cuboids: CuboidSet, tolerance_m: float = LOS_TOLERANCE_M,
+                 backend: str = 'numba') -> None:
+        if backend not in BACKENDS:
+            raise InvalidInputError(f'LoS backend must be one of {BACKENDS}, got {backend!r}')
+        tolerance_m = float(tolerance_m)
+        if not (np.isfinite(tolerance_m) and tolerance_m >= 0.0):
+            raise InvalidInputError(f'LoS tolerance must be finite and >= 0 m, got {tolerance_m}')
         self.cuboids = cuboids
-        self.tolerance_m = float(tolerance_m)
+        self.backend = backend
+        self.tolerance_m = tolerance_m
         self._cos = np.cos(cuboids.yaw_rad)
         self._sin = np.sin(cuboids.yaw_rad)
         self._half = np.stack([cuboids.length_m / 2.0 + self.tolerance_m,
@@ -46,6 +72,13 @@ class LosIndex:
         self._zhi = cuboids.top_m + self.tolerance_m
         inflated = _inflated_rectangles(cuboids, self.tolerance_m)
         self._tree = shapely.STRtree(inflated) if len(cuboids) else None
+        #: The numba backend's grid (None for the STRtree backend or an empty scene).
+        self.grid: Optional[LosGrid] = None
+        if backend == 'numba' and len(cuboids):
+            self.grid = build_grid(cuboids.center_xy_m, self._cos, self._sin, self._half,
+                                   self._zlo, self._zhi)
+            self._kernel_cuboids = pack_cuboids(self._cos, self._sin, cuboids.center_xy_m,
+                                                self._half, self._zlo, self._zhi)
 
     def blocked(self, a_m, b_m) -> np.ndarray:
         """
@@ -70,6 +103,12 @@ class LosIndex:
         a, b = _as_segments(a_m, b_m)
         out = np.zeros(a.shape[0], dtype=bool)
         if self._tree is None or a.shape[0] == 0:
+            return out
+        if self.grid is not None:
+            # C-contiguous and writeable: the kernel is compiled for exactly those types.
+            blocked_kernel(np.require(a, requirements=['C', 'W']),
+                           np.require(b, requirements=['C', 'W']), self._kernel_cuboids,
+                           self.grid, out)
             return out
         # Only the part of each segment inside the slab spanned by all obstacles can be
         # blocked: clip to it (exactly) so the 2D prefilter sees shorter lines.
@@ -134,8 +173,9 @@ def _clip_slab(p, d, lo, hi, t_lo, t_hi):
     """Intersect the parameter interval [t_lo, t_hi] with {t : lo <= p + t d <= hi}."""
     moving = d != 0.0
     safe_d = np.where(moving, d, 1.0)
-    t1 = (lo - p) / safe_d
-    t2 = (hi - p) / safe_d
+    with np.errstate(over='ignore'):   # a subnormal d: the slab's t range is +-inf, correctly
+        t1 = (lo - p) / safe_d
+        t2 = (hi - p) / safe_d
     near = np.where(moving, np.minimum(t1, t2), -np.inf)
     far = np.where(moving, np.maximum(t1, t2), np.inf)
     outside = ~moving & ((p < lo) | (p > hi))
