@@ -153,7 +153,8 @@ def main(argv: List[str] = None) -> int:
     los_s = time.perf_counter() - t0
     alg3_s, alg3 = [], []
     for u in users:
-        s, area = timed(lambda: service_area_grid(u, link, args.altitude, 5.0, los), 1)
+        s, area = timed(lambda: service_area_grid(u, link, args.altitude, 5.0, los,
+                                                  method='paper'), 1)
         alg3_s.append(s)
         alg3.append(area)
     differ = 0
@@ -164,8 +165,8 @@ def main(argv: List[str] = None) -> int:
             differ += int((mask != area.mask).sum())
             nodes5 += area.mask.size
     # One user's Algorithm 3 grid at 1 m, for the per-node cost at the finer spacing.
-    alg3_1m_s, area1 = timed(lambda: service_area_grid(users[0], link, args.altitude, 1.0, los),
-                             1)
+    alg3_1m_s, area1 = timed(lambda: service_area_grid(users[0], link, args.altitude, 1.0, los,
+                                                       method='paper'), 1)
     mask1 = rasterize(regions[0], area1.grid_min_xy_m, 1.0, area1.mask.shape)
     differ1 = int((mask1 != area1.mask).sum())
 
@@ -180,10 +181,10 @@ def main(argv: List[str] = None) -> int:
          f'{len(users)} x {whole_shape[0]} x {whole_shape[1]} nodes, target '
          f'< {TARGET_WHOLE_AREA_S:.0f} s'),
         ('LosIndex build + first query', f'{los_s * 1e3:9.1f} ms', 'includes JIT, if any'),
-        ('Algorithm 3 grid at 5 m, all users', f'{sum(alg3_s) * 1e3:9.1f} ms',
+        ('literal Algorithm 3 grid at 5 m, all users', f'{sum(alg3_s) * 1e3:9.1f} ms',
          f'{nodes5 / 1e6:.3f} M nodes; median {statistics.median(alg3_s) * 1e3:.1f} ms/user'),
         ('  nodes where it differs from rasterize', f'{differ:9d}', 'at 5 m, all users'),
-        (f'Algorithm 3 grid at 1 m, user {users[0].user_id}', f'{alg3_1m_s * 1e3:9.1f} ms',
+        (f'literal Algorithm 3 at 1 m, user {users[0].user_id}', f'{alg3_1m_s * 1e3:9.1f} ms',
          f'{area1.mask.size / 1e6:.3f} M nodes, {differ1} differ from rasterize'),
         ('  same via exact region + rasterize', f'{(region_s[0] + bbox_s / len(users)) * 1e3:9.1f}'
          ' ms', 'region + mean rasterize time'),
