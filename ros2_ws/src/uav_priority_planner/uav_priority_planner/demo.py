@@ -59,7 +59,8 @@ def run_demo(out_dir: str, n_users: int = 12, seed: int = 0) -> int:
     write_users_csv(out / 'users.csv', users, obstacle_map.origin)
     write_scenario_config(out / 'scenario.yaml', obstacle_map.origin, (sx, sy), seed)
     config = load_config(out / 'scenario.yaml')
-    print(f'[demo] map {map_path}: {len(obstacle_map.cuboids)} buildings; {n_users} users, '
+    print(f'[demo] map {map_path}: {len(obstacle_map.buildings)} buildings as '
+          f'{len(obstacle_map.cuboids)} cuboids; {n_users} users, '
           f'station at ({sx:.0f}, {sy:.0f}) m on a roof', flush=True)
 
     port = free_udp_port()
