@@ -55,6 +55,9 @@ def _load_map(ns, config):
         origin = GeodeticOrigin(config.origin.lat_deg, config.origin.lon_deg, config.origin.alt_m)
     obstacle_map = load_map(ns.map or default_map_path(), config.buildings, origin)
     o = obstacle_map.origin
+    cover = obstacle_map.cover_stats
+    print(f'map {obstacle_map.source}: {cover.buildings} buildings as {cover.cuboids} cuboids '
+          f'(+{cover.over_coverage_pct:.1f} % footprint area)', file=sys.stderr)
     print(f'origin {o.lat_deg:.7f}, {o.lon_deg:.7f}, {o.alt_m:.1f} m '
           f'({"given" if origin is not None else "centre of the map"})', file=sys.stderr)
     return obstacle_map

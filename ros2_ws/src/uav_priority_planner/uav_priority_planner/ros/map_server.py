@@ -41,8 +41,10 @@ class MapServer(Node):
         self.obstacle_map = load_map(path, cfg.buildings, origin)
         self._pub = self.create_publisher(ObstacleMapMsg, 'obstacles', LATCHED)
         self._pub.publish(obstacle_map_to_msg(self.obstacle_map, self.get_clock().now().to_msg()))
+        cover = self.obstacle_map.cover_stats
         self.get_logger().info(
-            f'{path}: {len(self.obstacle_map.cuboids)} cuboids, origin '
+            f'{path}: {cover.buildings} buildings as {cover.cuboids} cuboids '
+            f'(+{cover.over_coverage_pct:.1f} % footprint area), origin '
             f'{self.obstacle_map.origin.lat_deg:.6f}, {self.obstacle_map.origin.lon_deg:.6f}')
 
 
