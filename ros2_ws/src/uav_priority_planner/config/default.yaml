@@ -45,3 +45,12 @@ planner:
   time_limit_s: 60.0  # bound on the optimization [s]
   seed: 0  # random seed [-]
   en_route_spacing_m: 2.0  # sampling step along the path when looking for en-route service [m]
+  ga:
+    population: 100  # population size P [-]
+    generations: 300  # number of generations G [-]
+    crossover_rate: 0.9  # crossover probability p_c [-]
+    mutation_rate: 0.1  # mutation probability p_m, per chromosome for the order and per point gene [-]
+    elite: 2  # best individuals copied unchanged to the next generation [-]
+    tournament: 3  # tournament size of the parent selection [-]
+    lambda_: 0.1  # fitness factor lambda of the energy slack T_max - t_end (it also rewards short tours: keep it small next to the sum of w^I_w) [-]
+    mu: 10000.0  # fitness reward mu per service point inside its area [s]

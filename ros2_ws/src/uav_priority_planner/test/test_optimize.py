@@ -136,3 +136,14 @@ def test_objective_trades_time_for_priority():
         o4, _ = min_weighted_latency_order(times, w ** 4)
         assert weighted_latency(o0, times, w ** 0) <= weighted_latency(o4, times, w ** 0) + 1e-9
         assert weighted_latency(o4, times, w ** 4) <= weighted_latency(o0, times, w ** 4) + 1e-9
+
+
+def test_ga_method_through_plan_mission_passes_the_checker():
+    obstacle_map, users = scene(seed=3, n_users=6)
+    cfg = load_config(None, {'planner.method': 'ga', 'planner.ga.population': 40,
+                             'planner.ga.generations': 40, 'service_area.grid_spacing_m': 10.0,
+                             'planner.seed': 2})
+    result = plan_mission(obstacle_map, users, cfg)
+    assert result.success and result.plan.method == 'ga'
+    check_plan(result.plan, obstacle_map.cuboids, users)
+    assert result.plan.feasible and all(u.served for u in result.plan.users)

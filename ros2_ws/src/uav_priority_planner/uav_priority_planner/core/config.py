@@ -12,10 +12,11 @@ import yaml
 
 from .errors import ConfigError
 from .link import LinkBudget
+from .optimize.ga import GAParams
 from .settings import check_fields, flatten, from_mapping, param, unflatten
 
 #: Names of the optimization methods the planner knows.
-METHODS = ('alg6',)
+METHODS = ('alg6', 'ga')
 
 
 @dataclass(frozen=True)
@@ -122,6 +123,7 @@ class PlannerSettings:
     seed: int = param(0, 'random seed [-]', 0, 2**63 - 1)
     en_route_spacing_m: float = param(
         2.0, 'sampling step along the path when looking for en-route service [m]', 0.01, 100.0)
+    ga: GAParams = field(default_factory=GAParams)
 
     def __post_init__(self) -> None:
         check_fields(self)
@@ -197,12 +199,15 @@ def default_config_yaml() -> str:
     lines = ['# uav-priority-planner configuration: every parameter of the problem, with its',
              '# default. null means "derived" (see the comment). Units are SI; positions are',
              '# in the map frame (ENU, metres) unless named lat/lon.']
-    section = None
+    opened: list = []
     for key, (value, f) in flatten(Config()).items():
-        head, name = key.split('.', 1)
-        if head != section:
-            section = head
-            lines.append(f'{head}:')
+        *path, name = key.split('.')
+        depth = 0
+        while depth < min(len(path), len(opened)) and path[depth] == opened[depth]:
+            depth += 1
+        for level in range(depth, len(path)):
+            lines.append(f'{"  " * level}{path[level]}:')
+        opened = path
         text = 'null' if value is None else yaml.safe_dump(value).splitlines()[0]
-        lines.append(f'  {name}: {text}  # {f.metadata.get("doc", "")}')
+        lines.append(f'{"  " * len(path)}{name}: {text}  # {f.metadata.get("doc", "")}')
     return '\n'.join(lines) + '\n'

@@ -20,6 +20,7 @@ from .frames import geodetic_to_enu
 from .geometry.los import LosIndex
 from .obstacles import ObstacleMap
 from .optimize.alg6 import solve_alg6
+from .optimize.ga import solve_ga
 from .plan import Plan, PlannedUser, Waypoint
 from .service_area import service_area_grid
 from .users import GroundUser
@@ -88,7 +89,7 @@ def check_users(users: Sequence[GroundUser]) -> None:
 def plan_mission(obstacle_map: ObstacleMap, users: Sequence[GroundUser], config: Config,
                  on_progress: Optional[Callable] = None) -> PlanResult:
     """
-    Compute every user's service area (Alg. 3) and plan the tour (Alg. 6).
+    Compute every user's service area (Alg. 3) and plan the tour (Alg. 6, or the GA, Alg. 4).
 
     Parameters
     ----------
@@ -139,8 +140,14 @@ def plan_mission(obstacle_map: ObstacleMap, users: Sequence[GroundUser], config:
         if on_progress is not None:
             on_progress('optimizing', it, total, best, time.monotonic() - t0)
 
-    result = solve_alg6(servable, station, altitude, config.uav.speed_mps, config.uav.t_max_s,
-                        config.planner.iw, los, config.planner, progress)
+    planner = config.planner
+    if planner.method == 'ga':
+        result = solve_ga(servable, station, altitude, config.uav.speed_mps, config.uav.t_max_s,
+                          planner.iw, planner.ga, progress, seed=planner.seed,
+                          time_limit_s=planner.time_limit_s)
+    else:
+        result = solve_alg6(servable, station, altitude, config.uav.speed_mps,
+                            config.uav.t_max_s, planner.iw, los, planner, progress)
     if result.tour is None:
         return PlanResult('no_solution', False, result.message, None, tuple(areas))
     plan = _build_plan(obstacle_map, areas, servable, result, station, altitude, config)

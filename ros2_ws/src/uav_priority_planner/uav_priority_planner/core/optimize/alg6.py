@@ -21,37 +21,10 @@ from typing import Callable, Optional
 
 import numpy as np
 
-from .en_route import first_service_on_path, sample_path
 from .latency_dp import min_weighted_latency_order, travel_times_s
+from .tour import build_tour, Tour
 from ..config import PlannerSettings
 from ..geometry.los import LosIndex
-
-
-@dataclass(frozen=True)
-class Tour:
-    """
-    A solution: stops in flight order and every served user's time and position.
-
-    Attributes
-    ----------
-    path_m : (m, 3) float
-        Airborne polyline: station above, stops, station above [m].
-    stop_users : tuple of int
-        Area index served at each stop, in flight order.
-    service : dict
-        Area index -> (t_s, (x, y, z), en_route).
-    objective : float
-        sum w^I_w t_s over served users [s].
-    mission_time_s : float
-        Back on the station [s].
-
-    """
-
-    path_m: np.ndarray
-    stop_users: tuple
-    service: dict
-    objective: float
-    mission_time_s: float
 
 
 @dataclass(frozen=True)
@@ -129,8 +102,8 @@ def solve_alg6(areas: list, station_m, altitude_m: float, speed_mps: float, t_ma
         times = travel_times_s(above, chosen[kept], speed_mps)
         order, _ = min_weighted_latency_order(times, weights[kept])
         stops = kept[order]
-        tour = _evaluate(areas, chosen, stops, excluded, above, climb_s, weights, speed_mps, los,
-                         params.en_route_spacing_m)
+        tour = build_tour(areas, chosen, stops, excluded, above, climb_s, weights, speed_mps,
+                          los, params.en_route_spacing_m)
         done = it + 1
         if tour is not None:
             key = (tour.mission_time_s > t_max_s, tour.objective)
@@ -149,24 +122,3 @@ def solve_alg6(areas: list, station_m, altitude_m: float, speed_mps: float, t_ma
     message = (f'{done} iterations, best objective {best.objective:.1f} s' if feasible else
                f'best mission time {best.mission_time_s:.1f} s exceeds t_max {t_max_s:.1f} s')
     return Alg6Result(status, True, message, best, feasible, done, elapsed, time_to_best)
-
-
-def _evaluate(areas, chosen, stops, excluded, above, climb_s, weights, speed_mps, los,
-              spacing_m) -> Optional[Tour]:
-    """Fly the tour through ``stops``; return None if an excluded user is never served."""
-    path = np.vstack([above[None, :], chosen[stops], above[None, :]])
-    legs = np.linalg.norm(np.diff(path, axis=0), axis=1)
-    arrival = climb_s + np.concatenate([[0.0], np.cumsum(legs)]) / speed_mps
-    service = {int(k): (float(arrival[i + 1]), tuple(map(float, chosen[k])), False)
-               for i, k in enumerate(stops)}
-    if len(excluded):
-        samples, arc = sample_path(path, spacing_m)
-        for k in excluded:
-            hit = first_service_on_path(path, samples, arc, areas[k].user, areas[k].d_max_m, los,
-                                        areas[k].region)
-            if hit is None:
-                return None
-            service[int(k)] = (climb_s + hit[0] / speed_mps, tuple(map(float, hit[1])), True)
-    objective = float(sum(weights[k] * t for k, (t, _, _) in service.items()))
-    mission_time = float(arrival[-1] + climb_s)
-    return Tour(path, tuple(int(k) for k in stops), service, objective, mission_time)
