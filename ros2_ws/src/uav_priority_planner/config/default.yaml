@@ -41,7 +41,8 @@ service_area:
 planner:
   method: alg6  # optimization method
   iw: 2.0  # priority exponent I_w of the objective sum(w^I_w t) [-]
-  iterations: 200  # Algorithm 6 iterations I [-]
+  iterations: 200  # Algorithm 5/6 iterations I [-]
+  order_solver: dp  # Algorithm 5/6 ordering of the chosen points: exact DP, or the paper's MILP (flow or big-M form, scipy HiGHS)
   time_limit_s: 60.0  # bound on the optimization [s]
   seed: 0  # random seed [-]
   en_route_spacing_m: 2.0  # sampling step along the path when looking for en-route service [m]

@@ -147,3 +147,15 @@ def test_ga_method_through_plan_mission_passes_the_checker():
     assert result.success and result.plan.method == 'ga'
     check_plan(result.plan, obstacle_map.cuboids, users)
     assert result.plan.feasible and all(u.served for u in result.plan.users)
+
+
+def test_alg5_with_the_paper_milp_equals_alg5_with_the_exact_dp():
+    obstacle_map, users = scene(seed=4, n_users=5)
+    plans = {}
+    for solver in ('dp', 'milp_flow', 'milp_bigm'):
+        cfg = config(method='alg5', order_solver=solver, iterations=4, seed=6)
+        plans[solver] = plan_mission(obstacle_map, users, cfg).plan
+        check_plan(plans[solver], obstacle_map.cuboids, users)
+        assert not any(u.en_route for u in plans[solver].users)   # Alg. 5 excludes no one
+    for solver in ('milp_flow', 'milp_bigm'):
+        assert plans[solver].objective == pytest.approx(plans['dp'].objective, rel=1e-6)

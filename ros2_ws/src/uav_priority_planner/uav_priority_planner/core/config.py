@@ -16,7 +16,9 @@ from .optimize.ga import GAParams
 from .settings import check_fields, flatten, from_mapping, param, unflatten
 
 #: Names of the optimization methods the planner knows.
-METHODS = ('alg6', 'ga')
+METHODS = ('alg6', 'alg5', 'ga')
+#: How Algorithms 5 and 6 order a set of fixed points.
+ORDER_SOLVERS = ('dp', 'milp_flow', 'milp_bigm')
 
 
 @dataclass(frozen=True)
@@ -118,7 +120,10 @@ class PlannerSettings:
 
     method: str = param('alg6', 'optimization method', choices=METHODS)
     iw: float = param(2.0, 'priority exponent I_w of the objective sum(w^I_w t) [-]', 0.0, 50.0)
-    iterations: int = param(200, 'Algorithm 6 iterations I [-]', 1, 10_000_000)
+    iterations: int = param(200, 'Algorithm 5/6 iterations I [-]', 1, 10_000_000)
+    order_solver: str = param(
+        'dp', "Algorithm 5/6 ordering of the chosen points: exact DP, or the paper's MILP "
+        '(flow or big-M form, scipy HiGHS)', choices=ORDER_SOLVERS)
     time_limit_s: float = param(60.0, 'bound on the optimization [s]', 0.0, 86400.0, True)
     seed: int = param(0, 'random seed [-]', 0, 2**63 - 1)
     en_route_spacing_m: float = param(

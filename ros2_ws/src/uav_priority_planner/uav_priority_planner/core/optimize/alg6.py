@@ -1,5 +1,5 @@
 """
-The paper's Algorithm 6 ("advanced heuristic"), with Algorithm 5 inside it.
+The paper's Algorithm 6 ("advanced heuristic"), with Algorithm 5 inside it (and Algorithm 5 alone).
 
 Each iteration: pick a random valid grid point of every user's service area (Alg. 5, eq.
 p1); exclude N'_p random users among the floor(N/2) lowest-priority ones, N'_p drawn
@@ -21,7 +21,9 @@ from typing import Callable, Optional
 
 import numpy as np
 
-from .latency_dp import min_weighted_latency_order, travel_times_s
+from .exact import solve_exact
+from .latency_dp import travel_times_s
+from .milp import solve_order_milp
 from .tour import build_tour, Tour
 from ..config import PlannerSettings
 from ..geometry.los import LosIndex
@@ -96,12 +98,19 @@ def solve_alg6(areas: list, station_m, altitude_m: float, speed_mps: float, t_ma
             status = 'time_limit'
             break
         chosen = np.array([p[rng.integers(len(p))] for p in points]).reshape(n, 3)
-        n_ex = int(rng.integers(0, n // 2 + 1))
+        n_ex = int(rng.integers(0, n // 2 + 1)) if params.method == 'alg6' else 0
         excluded = rng.choice(low_pool, size=n_ex, replace=False) if n_ex else np.zeros(0, int)
         kept = np.setdiff1d(np.arange(n), excluded)
-        times = travel_times_s(above, chosen[kept], speed_mps)
-        order, _ = min_weighted_latency_order(times, weights[kept])
-        stops = kept[order]
+        left_s = params.time_limit_s - (time.monotonic() - t0)
+        # The best order that fits the battery (climb and descent excluded); if none fits,
+        # the best order regardless, so that the answer can say by how much it does not fit.
+        order = (_order(above, chosen[kept], weights[kept], speed_mps, t_max_s - 2.0 * climb_s,
+                        params.order_solver, left_s)
+                 or _order(above, chosen[kept], weights[kept], speed_mps, math.inf,
+                           params.order_solver, left_s))
+        if order is None:
+            continue
+        stops = kept[np.asarray(order, dtype=int)]
         tour = build_tour(areas, chosen, stops, excluded, above, climb_s, weights, speed_mps,
                           los, params.en_route_spacing_m)
         done = it + 1
@@ -122,3 +131,24 @@ def solve_alg6(areas: list, station_m, altitude_m: float, speed_mps: float, t_ma
     message = (f'{done} iterations, best objective {best.objective:.1f} s' if feasible else
                f'best mission time {best.mission_time_s:.1f} s exceeds t_max {t_max_s:.1f} s')
     return Alg6Result(status, True, message, best, feasible, done, elapsed, time_to_best)
+
+
+def _order(depot_m, points_m, weights, speed_mps: float, budget_s: float, solver: str,
+           time_left_s: float) -> Optional[list]:
+    """
+    Return the visiting order of fixed points minimizing sum w t within ``budget_s``, or None.
+
+    ``solver`` 'dp' is the exact dynamic programme (:func:`exact.solve_exact`, one candidate
+    per point); 'milp_flow' and 'milp_bigm' are the paper's Algorithm 5 MILP in its two linear
+    forms (:func:`milp.solve_order_milp`), stopped after ``time_left_s`` with their incumbent.
+    """
+    if len(points_m) == 0:
+        return []
+    if solver == 'dp':
+        result = solve_exact(depot_m, [p[None, :] for p in points_m], weights, speed_mps,
+                             t_max_s=budget_s)
+    else:
+        result = solve_order_milp(travel_times_s(depot_m, points_m, speed_mps), weights,
+                                  t_max_s=budget_s, form=solver[len('milp_'):],
+                                  time_limit_s=max(time_left_s, 0.1))
+    return list(result.order) if result.success and result.order else None
