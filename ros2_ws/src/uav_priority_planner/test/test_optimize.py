@@ -105,14 +105,34 @@ def test_users_without_service_area_are_reported_not_planned():
 
 
 def test_energy_budget_too_small_is_reported_infeasible():
+    # Less than the climb and the descent: no user can ever be served.
     obstacle_map, users = scene()
     cfg = config()
-    cfg = dataclasses.replace(cfg, uav=dataclasses.replace(cfg.uav, t_max_s=60.0))
+    cfg = dataclasses.replace(cfg, uav=dataclasses.replace(cfg.uav, t_max_s=20.0))
     result = plan_mission(obstacle_map, users, cfg)
     assert result.status == 'infeasible'
     assert not result.plan.feasible
-    assert result.plan.mission_time_s > 60.0
+    assert result.plan.mission_time_s > 20.0
     assert 'exceeds t_max' in result.message
+
+
+def test_energy_drops_the_lowest_priorities_until_the_rest_fits():
+    obstacle_map, users = scene(seed=3, n_users=8)
+    full = plan_mission(obstacle_map, users, config(seed=1)).plan
+    t_max = 0.6 * full.mission_time_s
+    cfg = config(seed=1)
+    cfg = dataclasses.replace(cfg, uav=dataclasses.replace(cfg.uav, t_max_s=t_max))
+    result = plan_mission(obstacle_map, users, cfg)
+    plan = result.plan
+    assert result.status == 'energy_limited' and not plan.feasible
+    assert plan.mission_time_s <= t_max
+    check_plan(plan, obstacle_map.cuboids, users)
+    served = [u for u in plan.users if u.served]
+    dropped = [u for u in plan.users if not u.served]
+    assert served and dropped
+    assert all(u.reason.startswith('energy') for u in dropped)
+    # The dropped ones are the lowest priorities.
+    assert max(u.w for u in dropped) <= min(u.w for u in served)
 
 
 def test_duplicate_ids_and_station_above_altitude_are_rejected():

@@ -140,25 +140,50 @@ def plan_mission(obstacle_map: ObstacleMap, users: Sequence[GroundUser], config:
         if on_progress is not None:
             on_progress('optimizing', it, total, best, time.monotonic() - t0)
 
-    planner = config.planner
-    if planner.method == 'ga':
-        result = solve_ga(servable, station, altitude, config.uav.speed_mps, config.uav.t_max_s,
-                          planner.iw, planner.ga, progress, seed=planner.seed,
-                          time_limit_s=planner.time_limit_s)
-    else:
-        result = solve_alg6(servable, station, altitude, config.uav.speed_mps,
-                            config.uav.t_max_s, planner.iw, los, planner, progress)
+    # Energy: if no tour serves everyone within T_max, drop the lowest priority (ties by id)
+    # and plan again, until the rest fits; the dropped users are reported with reason
+    # 'energy'. All attempts share planner.time_limit_s.
+    deadline = t0 + config.planner.time_limit_s
+    dropped = []
+    first = None
+    while True:
+        result = _optimize(servable, station, altitude, los, config, progress,
+                           max(deadline - time.monotonic(), 1e-3))
+        first = first or (result, servable)
+        fits = result.tour is not None and result.feasible
+        if fits or len(servable) == 1 or time.monotonic() >= deadline:
+            break
+        victim = min(servable, key=lambda a: (a.user.w, a.user.user_id))
+        servable = [a for a in servable if a is not victim]
+        dropped.append(victim)
+    if not fits:
+        # Not even the highest priority fits (or time ran out): report the first attempt,
+        # over every servable user, as infeasible.
+        (result, servable), dropped = first, []
     if result.tour is None:
         return PlanResult('no_solution', False, result.message, None, tuple(areas))
-    plan = _build_plan(obstacle_map, areas, servable, result, station, altitude, config)
+    plan = _build_plan(obstacle_map, areas, servable, result, station, altitude, config,
+                       {id(a) for a in dropped})
     unserved = [u for u in plan.users if not u.served]
-    status = result.status if plan.feasible else 'infeasible'
+    status = result.status if plan.feasible else ('energy_limited' if dropped and fits
+                                                  else 'infeasible')
     message = result.message
     if unserved:
         message += f'; {len(unserved)} user(s) not served: ' + ', '.join(
             f'{u.user_id} ({u.reason})' for u in unserved)
     plan = _with_stats(plan, result, time.monotonic() - t0)
     return PlanResult(status, True, message, plan, tuple(areas))
+
+
+def _optimize(servable, station, altitude, los, config, progress, time_limit_s: float):
+    """Run the configured optimizer over the servable users' areas."""
+    planner = dataclasses.replace(config.planner, time_limit_s=time_limit_s)
+    if planner.method == 'ga':
+        return solve_ga(servable, station, altitude, config.uav.speed_mps, config.uav.t_max_s,
+                        planner.iw, planner.ga, progress, seed=planner.seed,
+                        time_limit_s=planner.time_limit_s)
+    return solve_alg6(servable, station, altitude, config.uav.speed_mps, config.uav.t_max_s,
+                      planner.iw, los, planner, progress)
 
 
 def _with_stats(plan: Plan, result, total_s: float) -> Plan:
@@ -168,7 +193,8 @@ def _with_stats(plan: Plan, result, total_s: float) -> Plan:
     return dataclasses.replace(plan, stats=stats)
 
 
-def _build_plan(obstacle_map, areas, servable, result, station, altitude, config) -> Plan:
+def _build_plan(obstacle_map, areas, servable, result, station, altitude, config,
+                dropped: frozenset = frozenset()) -> Plan:
     tour = result.tour
     speed = config.uav.speed_mps
     climb_s = (altitude - station[2]) / speed
@@ -199,11 +225,15 @@ def _build_plan(obstacle_map, areas, servable, result, station, altitude, config
             users.append(PlannedUser(u.user_id, u.w, (u.x_m, u.y_m, u.z_m), a.d_max_m, True,
                                      t, xyz, None, en_route))
         else:
+            reason = a.reason or 'not reached'
+            if id(a) in dropped:
+                reason = (f'energy: not reachable within t_max {config.uav.t_max_s:.0f} s '
+                          'after the higher priorities')
             users.append(PlannedUser(u.user_id, u.w, (u.x_m, u.y_m, u.z_m), a.d_max_m, False,
-                                     None, None, a.reason or 'not reached'))
+                                     None, None, reason))
     # Users without a service area cannot be served by any plan: they are reported with
-    # their reason and do not make the plan infeasible.
-    feasible = result.feasible and len(tour.service) == len(servable)
+    # their reason and do not make the plan infeasible; users dropped for energy do.
+    feasible = result.feasible and len(tour.service) == len(servable) and not dropped
     return Plan(origin=obstacle_map.origin, altitude_m=float(altitude), speed_mps=speed,
                 t_max_s=config.uav.t_max_s, iw=config.planner.iw,
                 station_m=tuple(map(float, station)), link=config.link,
