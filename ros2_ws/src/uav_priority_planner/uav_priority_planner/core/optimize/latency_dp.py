@@ -6,6 +6,10 @@ sum_k c_k t_k (c_k = w_k^I_w, t_k = arrival time at p_k). An arc flown while the
 already served costs travel_time * (total weight not in S), so the objective is additive
 over arcs and the Held-Karp recursion over (served set, last point) is exact. This solves
 the same subproblem as the paper's Algorithm 5 MILP, to optimality.
+
+The planner orders points with :func:`exact.solve_exact` (several candidates per user, T_max);
+:func:`min_weighted_latency_order` is its one-candidate, unconstrained special case, kept as a
+second, simpler implementation that the tests check the exact solver and the MILPs against.
 """
 
 import numpy as np
