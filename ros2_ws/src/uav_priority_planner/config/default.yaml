@@ -39,7 +39,7 @@ link:
 service_area:
   grid_spacing_m: 5.0  # service-area grid spacing at the flight altitude [m]
 planner:
-  method: alg6  # optimization method
+  method: default  # optimization method
   iw: 2.0  # priority exponent I_w of the objective sum(w^I_w t) [-]
   iterations: 200  # Algorithm 5/6 iterations I [-]
   order_solver: dp  # Algorithm 5/6 ordering of the chosen points: exact DP, or the paper's MILP (flow or big-M form, scipy HiGHS)

@@ -61,6 +61,7 @@ def scene(seed=3, n_boxes=60, n_users=8):
 
 
 def config(**planner):
+    planner.setdefault('method', 'alg6')
     return load_config(None, {'planner.iterations': 40, 'service_area.grid_spacing_m': 10.0,
                               **{f'planner.{k}': v for k, v in planner.items()}})
 
@@ -179,3 +180,13 @@ def test_alg5_with_the_paper_milp_equals_alg5_with_the_exact_dp():
         assert not any(u.en_route for u in plans[solver].users)   # Alg. 5 excludes no one
     for solver in ('milp_flow', 'milp_bigm'):
         assert plans[solver].objective == pytest.approx(plans['dp'].objective, rel=1e-6)
+
+
+def test_default_method_through_plan_mission_passes_the_checker_and_beats_alg6():
+    obstacle_map, users = scene(seed=5, n_users=8)
+    default = plan_mission(obstacle_map, users, config(method='default', iterations=20)).plan
+    alg6 = plan_mission(obstacle_map, users, config(method='alg6', iterations=40)).plan
+    assert default.method == 'default'
+    check_plan(default, obstacle_map.cuboids, users)
+    assert default.feasible and all(u.served for u in default.users)
+    assert default.objective <= alg6.objective

@@ -16,7 +16,7 @@ from .optimize.ga import GAParams
 from .settings import check_fields, flatten, from_mapping, param, unflatten
 
 #: Names of the optimization methods the planner knows.
-METHODS = ('alg6', 'alg5', 'ga')
+METHODS = ('default', 'alg6', 'alg5', 'ga')
 #: How Algorithms 5 and 6 order a set of fixed points.
 ORDER_SOLVERS = ('dp', 'milp_flow', 'milp_bigm')
 
@@ -118,7 +118,7 @@ class ServiceAreaConfig:
 class PlannerSettings:
     """The optimizer."""
 
-    method: str = param('alg6', 'optimization method', choices=METHODS)
+    method: str = param('default', 'optimization method', choices=METHODS)
     iw: float = param(2.0, 'priority exponent I_w of the objective sum(w^I_w t) [-]', 0.0, 50.0)
     iterations: int = param(200, 'Algorithm 5/6 iterations I [-]', 1, 10_000_000)
     order_solver: str = param(

@@ -20,6 +20,7 @@ from .frames import geodetic_to_enu
 from .geometry.los import LosIndex
 from .obstacles import ObstacleMap
 from .optimize.alg6 import solve_alg6
+from .optimize.default import solve_default
 from .optimize.ga import solve_ga
 from .plan import Plan, PlannedUser, Waypoint
 from .service_area import service_area_grid
@@ -178,6 +179,9 @@ def plan_mission(obstacle_map: ObstacleMap, users: Sequence[GroundUser], config:
 def _optimize(servable, station, altitude, los, config, progress, time_limit_s: float):
     """Run the configured optimizer over the servable users' areas."""
     planner = dataclasses.replace(config.planner, time_limit_s=time_limit_s)
+    if planner.method == 'default':
+        return solve_default(servable, station, altitude, config.uav.speed_mps,
+                             config.uav.t_max_s, planner.iw, los, planner, progress)
     if planner.method == 'ga':
         return solve_ga(servable, station, altitude, config.uav.speed_mps, config.uav.t_max_s,
                         planner.iw, planner.ga, progress, seed=planner.seed,

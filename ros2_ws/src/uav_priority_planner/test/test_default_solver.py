@@ -1,0 +1,153 @@
+"""The default optimizer: tours checked independently, against Algorithm 6 and the exact DP."""
+
+import dataclasses
+import math
+
+import numpy as np
+from plan_oracle import sampled_blocked
+import pytest
+from test_optimize import config, scene
+
+from uav_priority_planner.core.geometry.los import LosIndex
+from uav_priority_planner.core.optimize.alg6 import solve_alg6
+from uav_priority_planner.core.optimize.default import solve_default
+from uav_priority_planner.core.optimize.exact import solve_exact
+from uav_priority_planner.core.planning import resolve_altitude, resolve_station
+from uav_priority_planner.core.service_area import service_area_grid
+
+
+def problem(seed, n_users=8, **planner):
+    """Return (areas, station, altitude, config, los) for a seeded test scene."""
+    obstacle_map, users = scene(seed=seed, n_users=n_users)
+    cfg = config(seed=seed, **planner)
+    altitude = resolve_altitude(cfg, obstacle_map)
+    station = resolve_station(cfg, obstacle_map)
+    los = LosIndex(obstacle_map.cuboids)
+    areas = [service_area_grid(u, cfg.link, altitude, cfg.service_area.grid_spacing_m, los)
+             for u in users]
+    return [a for a in areas if not a.empty], station, altitude, cfg, los
+
+
+def run(solver, areas, station, altitude, cfg, los, **kw):
+    return solver(areas, station, altitude, cfg.uav.speed_mps, cfg.uav.t_max_s,
+                  cfg.planner.iw, los, cfg.planner, **kw)
+
+
+def check_tour(tour, areas, station, altitude, speed, iw, cuboids):
+    """Recompute every time, position and the objective of a tour from scratch."""
+    above = np.array([station[0], station[1], altitude])
+    climb = (altitude - station[2]) / speed
+    path = tour.path_m
+    assert np.allclose(path[0], above) and np.allclose(path[-1], above)
+    assert np.allclose(path[:, 2], altitude)
+    legs = np.linalg.norm(np.diff(path, axis=0), axis=1)
+    arc = np.concatenate([[0.0], np.cumsum(legs)])
+    assert math.isclose(tour.mission_time_s, 2 * climb + arc[-1] / speed, rel_tol=1e-9)
+    assert sorted(tour.service) == list(range(len(areas)))          # everyone served once
+    assert len(set(tour.stop_users)) == len(tour.stop_users)
+    objective = 0.0
+    for k, (t, xyz, en_route) in tour.service.items():
+        area = areas[k]
+        p = np.array(xyz)
+        user = area.user.position()
+        if not en_route:
+            i = tour.stop_users.index(k)
+            assert np.allclose(path[i + 1], p)
+            # A stop is a valid grid node of the user's own area.
+            assert np.min(np.linalg.norm(area.points_xyz_m - p, axis=1)) < 1e-9
+            assert math.isclose(t, climb + arc[i + 1] / speed, rel_tol=1e-9)
+        else:
+            # On the path, at the time the UAV gets there.
+            a, b = path[:-1], path[1:]
+            s = np.clip(np.einsum('ij,ij->i', p - a, b - a) / np.maximum(legs ** 2, 1e-300),
+                        0.0, 1.0)
+            off = np.linalg.norm(a + s[:, None] * (b - a) - p, axis=1)
+            # The path may pass the point more than once: one of the passes gives t.
+            on = np.flatnonzero(off < 1e-6)
+            assert on.size
+            times = climb + (arc[on] + s[on] * legs[on]) / speed
+            assert np.any(np.isclose(times, t, rtol=1e-9, atol=1e-6)), (t, times)
+        assert np.linalg.norm(p - user) <= area.d_max_m + 1e-9
+        assert not sampled_blocked(p, user, cuboids, shrink_m=0.01)
+        objective += area.user.w ** iw * t
+    assert math.isclose(objective, tour.objective, rel_tol=1e-9)
+
+
+@pytest.mark.parametrize('seed', [3, 5, 7])
+def test_default_passes_the_checker_and_beats_alg6_with_the_same_budget(seed):
+    areas, station, altitude, cfg, los = problem(seed, iterations=100000, time_limit_s=1.0)
+    r6 = run(solve_alg6, areas, station, altitude, cfg, los)
+    seen = []
+    rd = run(solve_default, areas, station, altitude, cfg, los,
+             on_progress=lambda *a: seen.append(a))
+    assert rd.success and rd.feasible and rd.tour is not None
+    check_tour(rd.tour, areas, station, altitude, cfg.uav.speed_mps, cfg.planner.iw,
+               los.cuboids)
+    assert rd.tour.mission_time_s <= cfg.uav.t_max_s
+    assert rd.tour.objective <= r6.tour.objective + 1e-9
+    assert seen and all(b == 100000 for _, b, _, _ in seen)
+    bests = [c for _, _, c, _ in seen]
+    assert all(y <= x + 1e-9 for x, y in zip(bests, bests[1:]))      # best so far only falls
+    assert bests[-1] == pytest.approx(rd.tour.objective)
+
+
+def test_deterministic_per_seed_when_the_time_limit_does_not_bind():
+    areas, station, altitude, cfg, los = problem(5, n_users=6, iterations=4,
+                                                 time_limit_s=600.0)
+    a = run(solve_default, areas, station, altitude, cfg, los)
+    b = run(solve_default, areas, station, altitude, cfg, los)
+    assert a.status == b.status == 'completed' and a.iterations == 4
+    assert a.tour.objective == b.tour.objective
+    assert np.array_equal(a.tour.path_m, b.tour.path_m)
+    assert a.tour.service == b.tour.service
+
+
+@pytest.mark.parametrize('seed', [2, 4])
+def test_one_valid_node_per_user_gives_the_exact_optimum(seed):
+    areas, station, altitude, cfg, los = problem(seed, n_users=7, iterations=3,
+                                                 time_limit_s=600.0)
+    rng = np.random.default_rng(seed)
+    single = []
+    for a in areas:
+        ij = np.argwhere(a.mask)
+        mask = np.zeros_like(a.mask)
+        mask[tuple(ij[rng.integers(len(ij))])] = True
+        single.append(dataclasses.replace(a, mask=mask))
+    rd = run(solve_default, single, station, altitude, cfg, los, en_route=False)
+    speed = cfg.uav.speed_mps
+    climb = (altitude - station[2]) / speed
+    w = np.array([a.user.w for a in single]) ** cfg.planner.iw
+    above = [station[0], station[1], altitude]
+    ex = solve_exact(above, [a.points_xyz_m for a in single], w, speed,
+                     t_max_s=cfg.uav.t_max_s - 2 * climb)
+    assert ex.success
+    assert rd.tour.objective == pytest.approx(ex.objective + climb * w.sum(), rel=1e-9)
+    check_tour(rd.tour, single, station, altitude, speed, cfg.planner.iw, los.cuboids)
+    # With en-route service allowed the objective can only fall.
+    full = run(solve_default, single, station, altitude, cfg, los)
+    assert full.tour.objective <= rd.tour.objective + 1e-9
+    check_tour(full.tour, single, station, altitude, speed, cfg.planner.iw, los.cuboids)
+
+
+def test_tight_energy_budget_is_respected_or_reported():
+    areas, station, altitude, cfg, los = problem(3, n_users=6, iterations=3,
+                                                 time_limit_s=600.0)
+    free = run(solve_default, areas, station, altitude, cfg, los)
+    tight = dataclasses.replace(cfg, uav=dataclasses.replace(
+        cfg.uav, t_max_s=free.tour.mission_time_s * 0.999))
+    r = run(solve_default, areas, station, altitude, tight, los)
+    assert r.success and r.tour is not None
+    assert r.feasible == (r.tour.mission_time_s <= tight.uav.t_max_s)
+    hopeless = dataclasses.replace(cfg, uav=dataclasses.replace(cfg.uav, t_max_s=20.0))
+    r = run(solve_default, areas, station, altitude, hopeless, los)
+    assert r.success and not r.feasible and 'exceeds t_max' in r.message
+
+
+def test_local_search_orders_many_users():
+    areas, station, altitude, cfg, los = problem(6, n_users=20, iterations=2,
+                                                 time_limit_s=600.0)
+    assert len(areas) > 14                                       # beyond the exact DP
+    r = run(solve_default, areas, station, altitude, cfg, los)
+    assert r.success and r.tour is not None
+    check_tour(r.tour, areas, station, altitude, cfg.uav.speed_mps, cfg.planner.iw,
+               los.cuboids)
