@@ -35,7 +35,7 @@ import trimesh
 REPO = pathlib.Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(REPO / 'ros2_ws' / 'src' / 'uav_priority_planner'))
 
-from uav_priority_planner.core.config import MapOptions  # noqa: E402
+from uav_priority_planner.core.config import BuildingsConfig  # noqa: E402
 from uav_priority_planner.core.constants import LOS_TOLERANCE_M  # noqa: E402
 from uav_priority_planner.core.errors import MapLoadError  # noqa: E402
 from uav_priority_planner.core.geometry.los import LosIndex  # noqa: E402
@@ -330,7 +330,7 @@ def main(argv=None):
     results = {'synthetic downtown': bench_map(
         'synthetic_downtown()', synthetic_downtown(), args.segments, args.repeat, args.seed)}
     try:
-        helsinki = load_map(default_map_path(), MapOptions())
+        helsinki = load_map(default_map_path(), BuildingsConfig())
     except MapLoadError as err:
         print(f'\nHelsinki map skipped: {err}')
     else:

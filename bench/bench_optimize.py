@@ -34,9 +34,12 @@ from uav_priority_planner.core.config import load_config
 from uav_priority_planner.core.geometry.los import LosIndex
 from uav_priority_planner.core.optimize import kernels
 from uav_priority_planner.core.optimize.default import ils_order, solve_default
+from uav_priority_planner.core.optimize.default import legs_m
 from uav_priority_planner.core.optimize.exact import solve_exact
-from uav_priority_planner.core.optimize.solve import Problem, solve
-from uav_priority_planner.core.planning import resolve_station
+from uav_priority_planner.core.optimize.problem import Problem
+from uav_priority_planner.core.optimize.solve import solve
+from uav_priority_planner.core.optimize.travel import StraightLineTravel
+from uav_priority_planner.core.planning import vehicle_of
 from uav_priority_planner.core.scenario import random_users, roof_station_xy
 from uav_priority_planner.core.service_area import service_area_grid
 from uav_priority_planner.core.synthetic import synthetic_downtown
@@ -46,35 +49,44 @@ ROOT = pathlib.Path(__file__).resolve().parents[1]
 ORTOOLS_PATH = ROOT / '.bench' / 'ortools'
 
 
-def instance(downtown, los, n_users, seed, iw, budget_s, spacing_m=10.0):
-    """Return (areas, station, config) for one seeded instance on the downtown."""
+def instance(downtown, los, n_users, seed, iw, budget_s, spacing_m=10.0, t_max_s=None):
+    """Return (problem, config) for one seeded instance on the downtown."""
     sx, sy = roof_station_xy(downtown)
     cfg = load_config(None, {'station.x_m': sx, 'station.y_m': sy, 'uav.altitude_m': ALTITUDE_M,
+                             'uav.t_max_s': t_max_s,
                              'planner.iw': iw, 'planner.seed': seed,
                              'planner.time_limit_s': budget_s, 'planner.iterations': 10**7,
                              'service_area.grid_spacing_m': spacing_m})
     users = random_users(downtown, n_users, seed)
     areas = [service_area_grid(u, cfg.link, ALTITUDE_M, spacing_m, los) for u in users]
-    return [a for a in areas if not a.empty], resolve_station(cfg, downtown), cfg
+    return Problem([a for a in areas if not a.empty], vehicle_of(cfg, downtown), iw, los), cfg
 
 
-def run(method, areas, station, cfg, los, on_progress=None):
+def run(method, problem, cfg, progress=None, **settings):
     """Run one method through the entry point ``solve``; return its result."""
-    p, u = cfg.planner, cfg.uav
-    problem = Problem(areas, station, ALTITUDE_M, u.speed_mps, u.t_max_s, p.iw, los)
-    return solve(problem, method, p.time_limit_s, p.seed, on_progress, p)
+    return solve(problem, dataclasses.replace(cfg.planner, method=method, **settings), progress)
 
 
-def single_node(areas, seed):
-    """Return the areas with one random valid node each and no exact region (one candidate)."""
+def single_node(problem, seed):
+    """Return the problem with one random valid node per area and no exact region."""
     rng = np.random.default_rng(seed)
     single = []
-    for a in areas:
+    for a in problem.areas:
         ij = np.argwhere(a.mask)
         mask = np.zeros_like(a.mask)
         mask[tuple(ij[rng.integers(len(ij))])] = True
         single.append(dataclasses.replace(a, mask=mask, region=None))
-    return single
+    return dataclasses.replace(problem, areas=tuple(single))
+
+
+def exact_single(problem):
+    """Return (exact optimum over the one node per user + the climb, weights)."""
+    v = problem.vehicle
+    pts = np.vstack([a.points_xyz_m for a in problem.areas])
+    w = problem.weights
+    ex = solve_exact(problem.travel.times_s(v.above_m, pts), np.ones(len(w), dtype=int), w,
+                     t_max_s=v.tour_budget_s)
+    return ex.objective + v.climb_s * w.sum(), w
 
 
 def exactness(downtown, los, count):
@@ -82,54 +94,41 @@ def exactness(downtown, los, count):
     print(f'\n== 1. exactness: {count} instances, N = 10, one valid node per user ==')
     worst = 0.0
     for seed in range(count):
-        areas, station, cfg = instance(downtown, los, 10, seed, 2.0, 600.0)
-        single = single_node(areas, seed)
-        params = dataclasses.replace(cfg.planner, iterations=3)
-        u = cfg.uav
-        d = solve_default(single, station, ALTITUDE_M, u.speed_mps, u.t_max_s, 2.0, los, params,
-                          en_route=False)
-        climb = (ALTITUDE_M - station[2]) / u.speed_mps
-        w = np.array([a.user.w for a in single]) ** 2.0
-        ex = solve_exact([station[0], station[1], ALTITUDE_M], [a.points_xyz_m for a in single],
-                         w, u.speed_mps, t_max_s=u.t_max_s - 2 * climb)
-        ref = ex.objective + climb * w.sum()
+        problem, cfg = instance(downtown, los, 10, seed, 2.0, 600.0)
+        single = single_node(problem, seed)
+        d = solve_default(single, dataclasses.replace(cfg.planner, iterations=3, en_route=False))
+        ref, _ = exact_single(single)
         worst = max(worst, abs(d.tour.objective - ref) / ref)
     print(f'largest relative difference default vs exact: {worst:.2e} (1e-9 means equal)')
     worst_bf = 0.0
     brute_count = min(count, 20)
     for seed in range(brute_count):
-        areas, station, cfg = instance(downtown, los, 8, 500 + seed, 2.0, 600.0)
-        single = single_node(areas, seed)
-        params = dataclasses.replace(cfg.planner, iterations=3)
-        u = cfg.uav
-        above = np.array([station[0], station[1], ALTITUDE_M])
-        climb = (ALTITUDE_M - station[2]) / u.speed_mps
-        w = np.array([a.user.w for a in single]) ** 2.0
-        pts = np.vstack([a.points_xyz_m for a in single])
-        dist = np.linalg.norm(pts[:, None] - pts[None], axis=2)
-        d0 = np.linalg.norm(pts - above, axis=1)
-        budget_m = (u.t_max_s - 2 * climb) * u.speed_mps
+        problem, cfg = instance(downtown, los, 8, 500 + seed, 2.0, 600.0)
+        single = single_node(problem, seed)
+        v = single.vehicle
+        pts = np.vstack([a.points_xyz_m for a in single.areas])
+        dist, d0 = legs_m(single, pts)
+        w = single.weights
         brute = math.inf
-        for perm in itertools.permutations(range(len(single))):
+        for perm in itertools.permutations(range(single.n)):
             lat, length = kernels.evaluate(np.array(perm), dist, d0, w, np.zeros(len(w)))
-            if length <= budget_m:
+            if length <= v.tour_budget_s * v.speed_mps:
                 brute = min(brute, lat)
-        brute = brute / u.speed_mps + climb * w.sum()
-        d = solve_default(single, station, ALTITUDE_M, u.speed_mps, u.t_max_s, 2.0, los, params,
-                          en_route=False)
-        ex = solve_exact(above, [a.points_xyz_m for a in single], w, u.speed_mps,
-                         t_max_s=u.t_max_s - 2 * climb)
+        brute = brute / v.speed_mps + v.climb_s * w.sum()
+        d = solve_default(single, dataclasses.replace(cfg.planner, iterations=3, en_route=False))
+        ex, _ = exact_single(single)
         worst_bf = max(worst_bf, abs(d.tour.objective - brute) / brute,
-                       abs(ex.objective + climb * w.sum() - brute) / brute)
+                       abs(ex - brute) / brute)
     print(f'N = 8, {brute_count} instances, brute force over all 40320 orders: largest relative '
           f'difference of default and exact from it {worst_bf:.2e}')
     rng = np.random.default_rng(0)
     print('exact DP time, one candidate per user, T_max not binding:')
     for n in (8, 10, 12, 14):
-        pts = [np.array([[*rng.uniform(-1000, 1000, 2), ALTITUDE_M]]) for _ in range(n)]
+        pts = np.column_stack([rng.uniform(-1000, 1000, (n, 2)), np.full(n, ALTITUDE_M)])
         w = rng.uniform(0.05, 1.0, n) ** 2
         t0 = time.perf_counter()
-        solve_exact([0.0, 0.0, ALTITUDE_M], pts, w, 5.0)
+        times = StraightLineTravel(5.0).times_s([0.0, 0.0, ALTITUDE_M], pts)
+        solve_exact(times, np.ones(n, dtype=int), w)
         print(f'  N = {n:2d}: {time.perf_counter() - t0:.4f} s')
 
 
@@ -142,10 +141,10 @@ def versus_paper(downtown, los, count, budget_s):
     print('      ' + ''.join(f'{"obj/mission/t_best":>22s}' for _ in methods))
     wins, gains = 0, []
     for seed in range(count):
-        areas, station, cfg = instance(downtown, los, 10, 1000 + seed, 2.0, budget_s)
+        problem, cfg = instance(downtown, los, 10, 1000 + seed, 2.0, budget_s)
         row, objs = [], {}
         for m in methods:
-            r = run(m, areas, station, cfg, los)
+            r = run(m, problem, cfg)
             if r.tour is None or not r.feasible:
                 row.append(f'{"none":>22s}')
                 objs[m] = float('inf')
@@ -189,52 +188,45 @@ def scale(downtown, los, sizes, budgets, t_max_s):
     fixed = []
     for n in sizes:
         t0 = time.perf_counter()
-        areas, station, cfg = instance(downtown, los, n, 3000 + n, 2.0, 1.0)
-        cfg = dataclasses.replace(cfg, uav=dataclasses.replace(cfg.uav, t_max_s=t_max_s))
+        problem, cfg = instance(downtown, los, n, 3000 + n, 2.0, 1.0, t_max_s=t_max_s)
         areas_s = time.perf_counter() - t0
         cols, first = [], math.nan
         for budget in budgets:
             trace = []
-            cfg_b = dataclasses.replace(cfg, planner=dataclasses.replace(
-                cfg.planner, time_limit_s=budget))
-            res = run('default', areas, station, cfg_b, los,
-                      lambda el, best, *_: trace.append((el, best)))
+            res = run('default', problem, cfg, trace.append, time_limit_s=budget)
             if budget == budgets[0]:
-                first = next((el for el, best in trace if math.isfinite(best)), math.nan)
+                first = next((p.elapsed_s for p in trace if math.isfinite(p.best_objective_s)),
+                             math.nan)
             cols.append(f'{res.tour.objective:11.0f}/{res.tour.mission_time_s:6.0f}/'
                         f'{"yes" if res.feasible else "no ":3s}  ')
-        print(f'{len(areas):4d}  {areas_s:7.1f}  {first:12.2f}  ' + ''.join(cols))
-        fixed.append((areas, station, cfg))
+        print(f'{problem.n:4d}  {areas_s:7.1f}  {first:12.2f}  ' + ''.join(cols))
+        fixed.append(problem)
     budget_s = budgets[0]
     print(f'\nfixed points (valid node nearest above each user), order only, no T_max, '
           f'{budget_s:g} s each; objective sum w^2 t [s]:')
     print('   N     default_ILS        OR-Tools   default/OR-Tools  (OR-Tools status)')
-    for areas, station, cfg in fixed:
-        u = cfg.uav
-        above = np.array([station[0], station[1], ALTITUDE_M])
-        climb = (ALTITUDE_M - station[2]) / u.speed_mps
+    for problem in fixed:
+        v = problem.vehicle
         pts = np.array([a.points_xyz_m[np.argmin(np.linalg.norm(
-            a.points_xyz_m[:, :2] - [a.user.x_m, a.user.y_m], axis=1))] for a in areas])
-        w = np.array([a.user.w for a in areas]) ** 2.0
-        dist = np.linalg.norm(pts[:, None] - pts[None], axis=2)
-        d0 = np.linalg.norm(pts - above, axis=1)
+            a.points_xyz_m[:, :2] - [a.user.x_m, a.user.y_m], axis=1))] for a in problem.areas])
+        w = problem.weights
+        dist, d0 = legs_m(problem, pts)
 
         def objective(order):
             lat, _ = kernels.evaluate(np.asarray(order, dtype=np.int64), dist, d0, w,
                                       np.zeros(len(w)))
-            return lat / u.speed_mps + climb * w.sum()
+            return lat / v.speed_mps + v.climb_s * w.sum()
 
-        ours = ils_order(pts, above, w, math.inf, np.random.default_rng(0), 10**9,
+        ours = ils_order(dist, d0, w, math.inf, np.random.default_rng(0), 10**9,
                          deadline=time.monotonic() + budget_s)
         ours_obj = objective(ours)
-        dist_all = np.linalg.norm(np.vstack([above, pts])[:, None]
-                                  - np.vstack([above, pts])[None], axis=2)
+        dist_all = problem.travel.matrix_m(np.vstack([v.above_m, pts]))
         ort, status = ortools_order(dist_all, w, None, budget_s)
         if ort is None:
-            print(f'{len(areas):4d}  {ours_obj:14.0f}   OR-Tools: {status}')
+            print(f'{problem.n:4d}  {ours_obj:14.0f}   OR-Tools: {status}')
             continue
         ort_obj = objective(ort)
-        print(f'{len(areas):4d}  {ours_obj:14.0f}  {ort_obj:14.0f}  {ours_obj / ort_obj:16.3f}'
+        print(f'{problem.n:4d}  {ours_obj:14.0f}  {ort_obj:14.0f}  {ours_obj / ort_obj:16.3f}'
               f'  ({status})')
 
 
@@ -244,8 +236,8 @@ def trade_off(downtown, los, seeds, budget_s):
     for iw in (0.0, 2.0, 4.0):
         times = []
         for seed in range(seeds):
-            areas, station, cfg = instance(downtown, los, 12, 2000 + seed, iw, budget_s)
-            times.append(run('default', areas, station, cfg, los).tour.mission_time_s)
+            problem, cfg = instance(downtown, los, 12, 2000 + seed, iw, budget_s)
+            times.append(run('default', problem, cfg).tour.mission_time_s)
         print(f'I_w = {iw:g}: median mission time {statistics.median(times):7.1f} s '
               f'(min {min(times):.1f}, max {max(times):.1f})')
 

@@ -2,7 +2,7 @@
 Benchmark: exact service regions (core.regions) against the Algorithm 3 grid.
 
 Scene: synthetic_downtown() (3150 cuboids, 2 km x 2 km, up to 250 m), 14 seeded users on open
-ground (core.scenario.random_users), UAV at 260 m (the paper's altitude), default LinkBudget().
+ground (core.scenario.random_users), UAV at 260 m (the paper's altitude), default LinkConfig().
 Prints a table of median figures (and the max where it matters) and checks the issue's
 targets: exact region median under 20 ms per user; Algorithm 3's grid at 1 m over the whole
 area for 14 users under 5 s, obtained by rasterizing the exact regions. Exits 0 either way.
@@ -20,8 +20,9 @@ from typing import Callable, List
 
 import numpy as np
 
+from uav_priority_planner.core.config import LinkConfig
 from uav_priority_planner.core.geometry.los import LosIndex
-from uav_priority_planner.core.link import d_max_m, LinkBudget
+from uav_priority_planner.core.link import d_max_m
 from uav_priority_planner.core.regions import rasterize, service_region
 from uav_priority_planner.core.scenario import random_users
 from uav_priority_planner.core.service_area import service_area_grid
@@ -109,7 +110,7 @@ def main(argv: List[str] = None) -> int:
     om = synthetic_downtown()
     cub = om.cuboids
     users = random_users(om, args.users, args.seed)
-    link = LinkBudget()
+    link = LinkConfig()
     d_max = [float(d_max_m(u.w, link)) for u in users]
     build_s = time.perf_counter() - t0
     print(f'scene: {len(cub)} cuboids, {len(users)} users (seed {args.seed}), '

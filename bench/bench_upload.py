@@ -26,13 +26,13 @@ import statistics
 import sys
 import tempfile
 
+from uav_priority_planner.core.config import LinkConfig
 from uav_priority_planner.core.frames import GeodeticOrigin
-from uav_priority_planner.core.link import LinkBudget
 from uav_priority_planner.core.mission import mission_items_from_plan
 from uav_priority_planner.core.plan import Plan, Waypoint
 from uav_priority_planner.mavlink.fault_proxy import FaultProxy
 from uav_priority_planner.mavlink.sim_vehicle import VehicleProcess
-from uav_priority_planner.mavlink.upload import upload_mission, UploadParams
+from uav_priority_planner.mavlink.upload import upload_mission, UploadConfig
 
 #: Bound of one upload [s].
 UPLOAD_TIMEOUT_S = 120.0
@@ -45,7 +45,7 @@ def make_plan(waypoints: int, shift_m: float) -> Plan:
         Waypoint(40.0 * (k % 10) + shift_m, 40.0 * (k // 10), 60.0, 2.0 * k)
         for k in range(1, waypoints)]
     return Plan(origin=GeodeticOrigin(60.1716, 24.9443, 20.0), altitude_m=60.0,
-                speed_mps=10.0, t_max_s=3600.0, iw=0.5, station_m=station, link=LinkBudget(),
+                speed_mps=10.0, t_max_s=3600.0, iw=0.5, station_m=station, link=LinkConfig(),
                 waypoints=tuple([Waypoint(*station, 0.0)] + flown + [Waypoint(*station, 0.0)]),
                 users=(), objective=0.0, mission_time_s=600.0, feasible=True)
 
@@ -62,7 +62,7 @@ def main() -> int:
     tmp = pathlib.Path(tempfile.mkdtemp(prefix='bench_upload_'))
     vehicle = VehicleProcess(tmp / 'received.json', duration_s=3000.0, missions=0,
                              start_timeout_s=30.0)
-    params = UploadParams()
+    params = UploadConfig()
     shift = [0.0]
     outcomes = []
 
@@ -105,7 +105,7 @@ def main() -> int:
         return f'{statistics.median(times):.2f} s' if times else 'n/a'
 
     print(f'{args.waypoints}-waypoint mission ({n_items} items), upload + verification by '
-          f'download, MAVSDK vehicle on loopback, default UploadParams:')
+          f'download, MAVSDK vehicle on loopback, default UploadConfig:')
     print(f'  no loss:            median {median(direct)} of {len(direct)} runs '
           f'({", ".join(f"{t:.2f}" for t in direct)})')
     print(f'  20 % loss (proxy):  median {median(lossy)} of {len(lossy)} completed runs '

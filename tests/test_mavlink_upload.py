@@ -14,9 +14,9 @@ import time
 
 import pytest
 from uav_priority_planner.cli import main as cli_main
+from uav_priority_planner.core.config import LinkConfig
 from uav_priority_planner.core.errors import InvalidInputError
 from uav_priority_planner.core.frames import GeodeticOrigin
-from uav_priority_planner.core.link import LinkBudget
 from uav_priority_planner.core.mission import (
     items_from_dicts, items_to_dicts, mission_items_from_plan, MissionItem)
 from uav_priority_planner.core.plan import Plan, PlannedUser, Waypoint
@@ -24,10 +24,10 @@ from uav_priority_planner.mavlink.fault_proxy import FaultProxy
 from uav_priority_planner.mavlink.sim_vehicle import free_udp_port, held_items, VehicleProcess
 from uav_priority_planner.mavlink.upload import (
     clear_mission, download_mission, first_mismatch, follow_progress, set_current_item,
-    upload_mission, UploadParams)
+    upload_mission, UploadConfig)
 
 #: Short timeouts for the scripted vehicles (they answer at once); the defaults are tested apart.
-FAST = UploadParams(step_timeout_s=0.3, item_timeout_s=0.1, heartbeat_timeout_s=2.0)
+FAST = UploadConfig(step_timeout_s=0.3, item_timeout_s=0.1, heartbeat_timeout_s=2.0)
 KEY = '42' * 32
 
 
@@ -50,7 +50,7 @@ def sample_plan(airborne: int = 9, shift_m: float = 0.0) -> Plan:
     user = PlannedUser(user_id='u1', w=0.9, position_m=(146.2, -82.3, 0.0), d_max_m=70.0,
                        served=True, t_s=22.0, service_xyz_m=(146.2, -82.3, 62.1))
     return Plan(origin=GeodeticOrigin(60.1716, 24.9443, 20.0), altitude_m=60.0,
-                speed_mps=9.7, t_max_s=900.0, iw=0.5, station_m=station, link=LinkBudget(),
+                speed_mps=9.7, t_max_s=900.0, iw=0.5, station_m=station, link=LinkConfig(),
                 waypoints=tuple(waypoints), users=(user,), objective=0.9,
                 mission_time_s=120.0, feasible=True)
 
@@ -97,7 +97,7 @@ def test_upload_verify_set_current_clear_with_mavsdk(vehicle):
     assert empty.success and empty.items == (), empty
 
     # MAVSDK answers a seq it does not hold with a STATUSTEXT only: a timeout naming it.
-    short = UploadParams(step_timeout_s=0.3, max_retries=1)
+    short = UploadConfig(step_timeout_s=0.3, max_retries=1)
     missing = set_current_item(vehicle.url, 3, timeout_s=10.0, params=short)
     assert (missing.success, missing.error) == (False, 'timeout')
     assert 'after 2 MISSION_SET_CURRENT' in missing.message
@@ -126,7 +126,7 @@ def test_progress_of_a_flown_mission(tmp_path):
 def test_progress_without_vehicle_ends_within_bound():
     start = time.monotonic()
     events = list(follow_progress(f'udpout:127.0.0.1:{free_udp_port()}', timeout_s=10.0,
-                                  params=UploadParams(heartbeat_timeout_s=1.0)))
+                                  params=UploadConfig(heartbeat_timeout_s=1.0)))
     assert time.monotonic() - start < 1.0 + 3.0
     assert [(e.kind, e.error) for e in events] == [('end', 'no_vehicle')]
     bad = list(follow_progress('nowhere', timeout_s=1.0))
@@ -135,7 +135,7 @@ def test_progress_without_vehicle_ends_within_bound():
 
 def _uploads_through_proxy(tmp_path: Path, seed: int, runs: int, outcomes: list) -> None:
     """Upload ``runs`` different missions through a fault proxy to a MAVSDK vehicle."""
-    params = UploadParams(heartbeat_timeout_s=5.0)
+    params = UploadConfig(heartbeat_timeout_s=5.0)
     with VehicleProcess(tmp_path / f'received-{seed}.json', duration_s=170.0, missions=0) as sim:
         with FaultProxy(sim.port, loss=0.2, duplicate=0.03, reorder=0.05, seed=seed,
                         max_packets=50000, duration_s=160.0) as proxy:
@@ -207,10 +207,10 @@ def test_bad_url(url):
 
 
 def test_default_parameters_are_qgroundcontrols():
-    params = UploadParams()
+    params = UploadConfig()
     assert (params.step_timeout_s, params.item_timeout_s, params.max_retries) == (1.5, 0.25, 5)
     assert params.verify and not params.ignore_home and params.signing_key == ''
-    assert UploadParams(signing_key=KEY).key_bytes() == bytes([0x42] * 32)
+    assert UploadConfig(signing_key=KEY).key_bytes() == bytes([0x42] * 32)
 
 
 @pytest.mark.parametrize('kwargs, field', [
@@ -223,8 +223,8 @@ def test_default_parameters_are_qgroundcontrols():
     ({'signing_key': 'g' * 64}, 'signing_key'), ({'signing_key': b'\x00' * 32}, 'signing_key'),
 ])
 def test_invalid_parameters_are_named(kwargs, field):
-    with pytest.raises(InvalidInputError, match=f'UploadParams.{field}'):
-        UploadParams(**kwargs)
+    with pytest.raises(InvalidInputError, match=f'UploadConfig.{field}'):
+        UploadConfig(**kwargs)
 
 
 def test_invalid_call_arguments_raise_before_sending():
@@ -447,7 +447,7 @@ def test_invalid_sequence_ends_the_upload_after_the_retries():
 
 
 def test_legacy_requests_answered_with_int_items_after_count_resent():
-    fake, items, result = run_fake('late_legacy', params=UploadParams(heartbeat_timeout_s=2.0))
+    fake, items, result = run_fake('late_legacy', params=UploadConfig(heartbeat_timeout_s=2.0))
     assert result.success, result
     assert result.items_sent == 12
     assert fake.counts == 3  # the first two MISSION_COUNTs went unanswered
@@ -472,7 +472,7 @@ def test_lost_final_ack_is_decided_by_the_download():
     assert result.success and result.verified, result
     assert 'MISSION_ACK did not come' in result.message
     assert fake.counts == 1
-    unverified = run_fake('no_ack', params=UploadParams(step_timeout_s=0.3, max_retries=2,
+    unverified = run_fake('no_ack', params=UploadConfig(step_timeout_s=0.3, max_retries=2,
                                                         verify=False))[2]
     assert (unverified.success, unverified.error) == (False, 'timeout')
     assert 'sent no MISSION_ACK, 12 of 12 items sent, after 3 MISSION_COUNT' in unverified.message
@@ -489,13 +489,13 @@ def test_vehicle_without_download():
     assert (result.success, result.error) == (False, 'verify_failed')
     assert 'no answer from 1/1 to MISSION_REQUEST_LIST after 6 tries' in result.message
     assert fake.request_lists == 6
-    unverified = run_fake('no_download', params=UploadParams(verify=False))[2]
+    unverified = run_fake('no_download', params=UploadConfig(verify=False))[2]
     assert unverified.success and not unverified.verified, unverified
     assert unverified.message.endswith('(not verified)')
 
 
 def test_silent_vehicle_times_out_at_the_call_bound():
-    fake, _, result = run_fake('silent', params=UploadParams(heartbeat_timeout_s=2.0),
+    fake, _, result = run_fake('silent', params=UploadConfig(heartbeat_timeout_s=2.0),
                                timeout_s=2.5)
     assert (result.success, result.error) == (False, 'timeout')
     assert 2.5 <= result.elapsed_s <= 2.5 + 3.0
@@ -511,11 +511,11 @@ def test_silent_vehicle_gives_up_after_the_retries():
 
 def test_signing():
     fake, items, result = run_fake('accept', signing_key=KEY,
-                                   params=UploadParams(signing_key=KEY))
+                                   params=UploadConfig(signing_key=KEY))
     assert result.success and result.verified, result
     other = '17' * 32
     _, _, wrong = run_fake('accept', signing_key=KEY,
-                           params=UploadParams(signing_key=other, heartbeat_timeout_s=1.0))
+                           params=UploadConfig(signing_key=other, heartbeat_timeout_s=1.0))
     assert (wrong.success, wrong.error) == (False, 'no_vehicle')  # its heartbeats are refused
     _, _, unsigned = run_fake('accept', signing_key=KEY, timeout_s=3.0)
     assert (unsigned.success, unsigned.error) == (False, 'timeout')  # ours are refused

@@ -11,7 +11,7 @@ import rclpy
 from rclpy.context import Context
 import shapely
 
-from uav_priority_planner.core.config import MapOptions
+from uav_priority_planner.core.config import BuildingsConfig
 from uav_priority_planner.core.frames import enu_to_geodetic, GeodeticOrigin
 from uav_priority_planner.core.maps import load_map
 from uav_priority_planner.core.users import GroundUser
@@ -182,7 +182,7 @@ def test_simplify_command_writes_a_loadable_cuboid_map(tmp_path):
                           capture_output=True, text=True, timeout=120)
     assert proc.returncode == 0, proc.stderr
     assert 'cuboids: 1 -> 1' in proc.stdout and 'added 0 m3' in proc.stdout
-    back = load_map(out, MapOptions())
+    back = load_map(out, BuildingsConfig())
     assert len(back.cuboids) == 1
     assert back.cuboids.top_m[0] == 20.0
     assert abs(back.cuboids.length_m[0] * back.cuboids.width_m[0] - 400.0) < 0.01

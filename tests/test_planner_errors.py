@@ -8,12 +8,15 @@ import rclpy
 from rclpy.context import Context
 from rclpy.executors import MultiThreadedExecutor
 from uav_planner_msgs.action import PlanMission
+from uav_planner_msgs.msg import GroundUserArray
 
 from uav_priority_planner.core.config import Config
 from uav_priority_planner.core.users import GroundUser
 from uav_priority_planner.ros.client import PlannerClient
+from uav_priority_planner.ros.conversions import users_to_msg
 from uav_priority_planner.ros.map_server import MapServer
 from uav_priority_planner.ros.planner import Planner
+from uav_priority_planner.ros.qos import LATCHED
 from uav_priority_planner.ros.user_registry import UserRegistry
 
 pytestmark = pytest.mark.ros
@@ -70,4 +73,19 @@ def test_unknown_method(nodes):
     client.wait_for_users(1)
     result = _plan(client, method='magic')
     assert result.error_code == PlanMission.Result.ERROR_INVALID_INPUT
-    assert "unknown method 'magic'" in result.error_msg
+    assert 'method must be one of' in result.error_msg and "'magic'" in result.error_msg
+
+
+def test_a_second_user_with_the_same_id_on_the_users_topic_is_ignored(nodes):
+    # Ids are checked where users enter; the planner's users topic is such an entry (the
+    # registry publishes unique ids, but anything may publish there).
+    client = nodes(lambda context: MapServer(Config(), context=context),
+                   lambda context: Planner(Config(), context=context))
+    users = [GroundUser('a', 0.0, 0.0, 0.0, 0.5), GroundUser('a', 40.0, 0.0, 0.0, 0.9),
+             GroundUser('b', 20.0, 0.0, 0.0, 0.3)]
+    pub = client.node.create_publisher(GroundUserArray, 'users', LATCHED)
+    pub.publish(users_to_msg(users, client.node.get_clock().now().to_msg()))
+    result = _plan(client)
+    assert result.plan.waypoints, result.error_msg
+    planned = {u.id: u.position.x for u in result.plan.users}
+    assert planned == {'a': 0.0, 'b': 20.0}

@@ -5,7 +5,8 @@ import pathlib
 import re
 
 from uav_priority_planner.core.config import default_config_yaml
-from uav_priority_planner.core.link import d_max_m, LinkBudget
+from uav_priority_planner.core.config import LinkConfig
+from uav_priority_planner.core.link import d_max_m
 
 README = (pathlib.Path(__file__).resolve().parents[1] / 'README.md').read_text()
 
@@ -19,7 +20,7 @@ def test_readme_d_max_table_matches_the_link_budget():
                       README, flags=re.M)
     assert len(rows) == 3
     for w, d, r80, r260 in rows:
-        d_max = d_max_m(float(w), LinkBudget())
+        d_max = d_max_m(float(w), LinkConfig())
         assert float(d) == round(d_max, 1)
         assert float(r80) == round(math.sqrt(d_max ** 2 - 80 ** 2), 1)
         assert float(r260) == round(math.sqrt(d_max ** 2 - 260 ** 2), 1)

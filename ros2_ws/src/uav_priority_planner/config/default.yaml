@@ -45,6 +45,7 @@ planner:
   order_solver: dp  # Algorithm 5/6 ordering of the chosen points: exact DP, or the paper's MILP (flow or big-M form, scipy HiGHS)
   time_limit_s: 60.0  # bound on the optimization [s]
   seed: 0  # random seed [-]
+  en_route: true  # method 'default': after the search, serve users on the way where that lowers the objective (false: every user at a stop)
   en_route_spacing_m: 2.0  # sampling step along the path when looking for en-route service [m]
   exact_candidates: 3  # service points per user among which method 'exact' finds the optimum [-]
   ga:

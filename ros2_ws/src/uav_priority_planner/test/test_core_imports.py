@@ -243,7 +243,7 @@ def test_checker_allows_core_and_scientific_imports():
         'from scipy.special import lambertw',
         'from .errors import InvalidInputError',
         'from . import frames',
-        'from ..link import LinkBudget',
+        'from ..config import LinkConfig',
         'import messages_msgsx',
         'import _msgs',
     ])

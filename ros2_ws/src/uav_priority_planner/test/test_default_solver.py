@@ -13,25 +13,41 @@ from uav_priority_planner.core.geometry.los import LosIndex
 from uav_priority_planner.core.optimize.alg6 import solve_alg6
 from uav_priority_planner.core.optimize.default import solve_default
 from uav_priority_planner.core.optimize.exact import solve_exact
-from uav_priority_planner.core.planning import resolve_altitude, resolve_station
+from uav_priority_planner.core.optimize.problem import Problem, Vehicle
+from uav_priority_planner.core.optimize.travel import StraightLineTravel
+from uav_priority_planner.core.planning import vehicle_of
 from uav_priority_planner.core.service_area import service_area_grid
 
 
 def problem(seed, n_users=8, **planner):
-    """Return (areas, station, altitude, config, los) for a seeded test scene."""
+    """Return (problem, config) for a seeded test scene (the servable users only)."""
     obstacle_map, users = scene(seed=seed, n_users=n_users)
     cfg = config(seed=seed, **planner)
-    altitude = resolve_altitude(cfg, obstacle_map)
-    station = resolve_station(cfg, obstacle_map)
+    vehicle = vehicle_of(cfg, obstacle_map)
     los = LosIndex(obstacle_map.cuboids)
-    areas = [service_area_grid(u, cfg.link, altitude, cfg.service_area.grid_spacing_m, los)
-             for u in users]
-    return [a for a in areas if not a.empty], station, altitude, cfg, los
+    areas = [service_area_grid(u, cfg.link, vehicle.altitude_m, cfg.service_area.grid_spacing_m,
+                               los) for u in users]
+    return Problem([a for a in areas if not a.empty], vehicle, cfg.planner.iw, los), cfg
 
 
-def run(solver, areas, station, altitude, cfg, los, **kw):
-    return solver(areas, station, altitude, cfg.uav.speed_mps, cfg.uav.t_max_s,
-                  cfg.planner.iw, los, cfg.planner, **kw)
+def with_areas(pb, areas=None, **vehicle):
+    """Return ``pb`` with other areas and/or vehicle fields."""
+    v = pb.vehicle
+    fields = {'station_m': v.station_m, 'altitude_m': v.altitude_m, 'speed_mps': v.speed_mps,
+              't_max_s': v.t_max_s}
+    fields.update(vehicle)
+    return Problem(pb.areas if areas is None else areas, Vehicle(**fields), pb.iw, pb.los)
+
+
+def run(solver, pb, cfg, progress=None, **settings):
+    return solver(pb, dataclasses.replace(cfg.planner, **settings), progress)
+
+
+def check(tour, pb):
+    """Run :func:`check_tour` with the problem's quantities."""
+    v = pb.vehicle
+    check_tour(tour, list(pb.areas), np.array(v.station_m), v.altitude_m, v.speed_mps, pb.iw,
+               pb.los.cuboids)
 
 
 def check_tour(tour, areas, station, altitude, speed, iw, cuboids):
@@ -91,27 +107,24 @@ def check_tour(tour, areas, station, altitude, speed, iw, cuboids):
 
 @pytest.mark.parametrize('seed', [3, 5, 7])
 def test_default_passes_the_checker_and_beats_alg6_with_the_same_budget(seed):
-    areas, station, altitude, cfg, los = problem(seed, iterations=100000, time_limit_s=1.0)
-    r6 = run(solve_alg6, areas, station, altitude, cfg, los)
+    pb, cfg = problem(seed, iterations=100000, time_limit_s=1.0)
+    r6 = run(solve_alg6, pb, cfg)
     seen = []
-    rd = run(solve_default, areas, station, altitude, cfg, los,
-             on_progress=lambda *a: seen.append(a))
+    rd = run(solve_default, pb, cfg, seen.append)
     assert rd.success and rd.feasible and rd.tour is not None
-    check_tour(rd.tour, areas, station, altitude, cfg.uav.speed_mps, cfg.planner.iw,
-               los.cuboids)
+    check(rd.tour, pb)
     assert rd.tour.mission_time_s <= cfg.uav.t_max_s
     assert rd.tour.objective <= r6.tour.objective + 1e-9
-    assert seen and all(b == 100000 for _, b, _, _ in seen)
-    bests = [c for _, _, c, _ in seen]
+    assert seen and all(p.iterations_total == 100000 and p.stage == 'optimizing' for p in seen)
+    bests = [p.best_objective_s for p in seen]
     assert all(y <= x + 1e-9 for x, y in zip(bests, bests[1:]))      # best so far only falls
     assert bests[-1] == pytest.approx(rd.tour.objective)
 
 
 def test_deterministic_per_seed_when_the_time_limit_does_not_bind():
-    areas, station, altitude, cfg, los = problem(5, n_users=6, iterations=4,
-                                                 time_limit_s=600.0)
-    a = run(solve_default, areas, station, altitude, cfg, los)
-    b = run(solve_default, areas, station, altitude, cfg, los)
+    pb, cfg = problem(5, n_users=6, iterations=4, time_limit_s=600.0)
+    a = run(solve_default, pb, cfg)
+    b = run(solve_default, pb, cfg)
     assert a.status == b.status == 'completed' and a.iterations == 4
     assert a.tour.objective == b.tour.objective
     assert np.array_equal(a.tour.path_m, b.tour.path_m)
@@ -135,44 +148,40 @@ def one_node_each(areas, rng):
 
 @pytest.mark.parametrize('seed', [2, 4])
 def test_one_valid_node_per_user_gives_the_exact_optimum(seed):
-    areas, station, altitude, cfg, los = problem(seed, n_users=7, iterations=3,
-                                                 time_limit_s=600.0)
-    single = one_node_each(areas, np.random.default_rng(seed))
-    rd = run(solve_default, single, station, altitude, cfg, los, en_route=False)
+    pb, cfg = problem(seed, n_users=7, iterations=3, time_limit_s=600.0)
+    single = with_areas(pb, one_node_each(pb.areas, np.random.default_rng(seed)))
+    rd = run(solve_default, single, cfg, en_route=False)
+    station, altitude = single.vehicle.station_m, single.vehicle.altitude_m
     speed = cfg.uav.speed_mps
     climb = (altitude - station[2]) / speed
-    w = np.array([a.user.w for a in single]) ** cfg.planner.iw
+    w = np.array([a.user.w for a in single.areas]) ** cfg.planner.iw
     above = [station[0], station[1], altitude]
-    ex = solve_exact(above, [a.points_xyz_m for a in single], w, speed,
+    pts = np.vstack([a.points_xyz_m for a in single.areas])
+    ex = solve_exact(StraightLineTravel(speed).times_s(above, pts), np.ones(len(w), int), w,
                      t_max_s=cfg.uav.t_max_s - 2 * climb)
     assert ex.success
     assert rd.tour.objective == pytest.approx(ex.objective + climb * w.sum(), rel=1e-9)
-    check_tour(rd.tour, single, station, altitude, speed, cfg.planner.iw, los.cuboids)
+    check(rd.tour, single)
     # With en-route service allowed the objective can only fall.
-    full = run(solve_default, single, station, altitude, cfg, los)
+    full = run(solve_default, single, cfg)
     assert full.tour.objective <= rd.tour.objective + 1e-9
-    check_tour(full.tour, single, station, altitude, speed, cfg.planner.iw, los.cuboids)
+    check(full.tour, single)
 
 
 def test_tight_energy_budget_is_respected_or_reported():
-    areas, station, altitude, cfg, los = problem(3, n_users=6, iterations=3,
-                                                 time_limit_s=600.0)
-    free = run(solve_default, areas, station, altitude, cfg, los)
-    tight = dataclasses.replace(cfg, uav=dataclasses.replace(
-        cfg.uav, t_max_s=free.tour.mission_time_s * 0.999))
-    r = run(solve_default, areas, station, altitude, tight, los)
+    pb, cfg = problem(3, n_users=6, iterations=3, time_limit_s=600.0)
+    free = run(solve_default, pb, cfg)
+    tight = with_areas(pb, t_max_s=free.tour.mission_time_s * 0.999)
+    r = run(solve_default, tight, cfg)
     assert r.success and r.tour is not None
-    assert r.feasible == (r.tour.mission_time_s <= tight.uav.t_max_s)
-    hopeless = dataclasses.replace(cfg, uav=dataclasses.replace(cfg.uav, t_max_s=20.0))
-    r = run(solve_default, areas, station, altitude, hopeless, los)
+    assert r.feasible == (r.tour.mission_time_s <= tight.vehicle.t_max_s)
+    r = run(solve_default, with_areas(pb, t_max_s=20.0), cfg)
     assert r.success and not r.feasible and 'exceeds t_max' in r.message
 
 
 def test_local_search_orders_many_users():
-    areas, station, altitude, cfg, los = problem(6, n_users=20, iterations=2,
-                                                 time_limit_s=600.0)
-    assert len(areas) > 14                                       # beyond the exact DP
-    r = run(solve_default, areas, station, altitude, cfg, los)
+    pb, cfg = problem(6, n_users=20, iterations=2, time_limit_s=600.0)
+    assert pb.n > 14                                             # beyond the exact DP
+    r = run(solve_default, pb, cfg)
     assert r.success and r.tour is not None
-    check_tour(r.tour, areas, station, altitude, cfg.uav.speed_mps, cfg.planner.iw,
-               los.cuboids)
+    check(r.tour, pb)

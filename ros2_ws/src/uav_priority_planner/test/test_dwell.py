@@ -12,23 +12,22 @@ import itertools
 import math
 import types
 
+from latency_oracle import exact, min_weighted_latency_order, times_s
 import numpy as np
 from plan_oracle import check_plan
 import pytest
-from test_default_solver import check_tour, one_node_each
+from test_default_solver import check, one_node_each
 from test_optimize import config, scene
-from test_solve import make
+from test_solve import make, settings
 
 from uav_priority_planner.core.config import METHODS
 from uav_priority_planner.core.errors import InvalidInputError
 from uav_priority_planner.core.mission import MAV_CMD_NAV_WAYPOINT, mission_items_from_plan
 from uav_priority_planner.core.optimize import kernels
 from uav_priority_planner.core.optimize.default import ils_order
-from uav_priority_planner.core.optimize.exact import solve_exact
-from uav_priority_planner.core.optimize.latency_dp import (min_weighted_latency_order,
-                                                           travel_times_s)
 from uav_priority_planner.core.optimize.milp import solve_order_milp
-from uav_priority_planner.core.optimize.solve import Problem, solve
+from uav_priority_planner.core.optimize.problem import Problem, Vehicle
+from uav_priority_planner.core.optimize.solve import solve
 from uav_priority_planner.core.optimize.tour import build_tour
 from uav_priority_planner.core.plan import Plan
 from uav_priority_planner.core.planning import plan_mission
@@ -83,34 +82,36 @@ def test_fly_by_hand():
 def test_build_tour_by_hand():
     # above (0, 0, 80) -> A (30, 40) -> B (30, 0) -> above, climb 16 s, dwell 7 s and 2 s.
     users = [GroundUser('a', 30.0, 40.0, 0.0, 1.0, 7.0), GroundUser('b', 30.0, 0.0, 0.0, 0.5, 2.0)]
-    areas = [types.SimpleNamespace(user=u) for u in users]
+    areas = [types.SimpleNamespace(user=u, empty=False) for u in users]
     chosen = np.array([[30.0, 40.0, 80.0], [30.0, 0.0, 80.0]])
-    tour = build_tour(areas, chosen, [0, 1], [], DEPOT, 16.0, np.array([1.0, 0.25]), SPEED,
-                      None, 1.0)
+    # The station 80 m below the flight plane: a 16 s climb at 5 m/s; I_w = 2.
+    pb = Problem(areas, Vehicle((0.0, 0.0, 0.0), 80.0, SPEED, 1e4), 2.0, None)
+    assert pb.vehicle.climb_s == 16.0 and np.allclose(pb.weights, [1.0, 0.25])
+    tour = build_tour(pb, chosen, [0, 1], [], 1.0)
     assert tour.service[0][0] == pytest.approx(16.0 + 10.0)
     assert tour.service[1][0] == pytest.approx(16.0 + 10.0 + 7.0 + 8.0)
     assert tour.mission_time_s == pytest.approx(16.0 + 10.0 + 7.0 + 8.0 + 2.0 + 6.0 + 16.0)
     assert tour.objective == pytest.approx(1.0 * 26.0 + 0.25 * 41.0)
     with pytest.raises(ValueError, match="'b' has a dwell time"):
-        build_tour(areas, chosen, [0], [1], DEPOT, 16.0, np.ones(2), SPEED, None, 1.0)
+        build_tour(pb, chosen, [0], [1], 1.0)
 
 
 def test_travel_times_carry_the_dwell_on_the_rows_leaving_a_point():
     pts = np.array([[30.0, 40.0, 80.0], [30.0, 0.0, 80.0]])
-    plain = travel_times_s(DEPOT, pts, SPEED)
-    times = travel_times_s(DEPOT, pts, SPEED, [7.0, 2.0])
+    plain = times_s(DEPOT, pts, SPEED)
+    times = times_s(DEPOT, pts, SPEED, [7.0, 2.0])
     assert np.allclose(times[0], plain[0])
     assert np.allclose(times[1], plain[1] + 7.0) and np.allclose(times[2], plain[2] + 2.0)
     for bad in ([1.0], [1.0, -1.0], [1.0, math.nan], [math.inf, 0.0]):
         with pytest.raises(InvalidInputError, match='dwell_s'):
-            travel_times_s(DEPOT, pts, SPEED, bad)
+            times_s(DEPOT, pts, SPEED, bad)
 
 
 @pytest.mark.parametrize('seed', range(5))
 def test_exact_with_dwell_equals_brute_force_free_and_bounded(seed):
     cands, w, dwell = instance(seed, 5, kmax=2)
     obj, mission, _, _ = brute(cands, w, dwell)
-    res = solve_exact(DEPOT, cands, w, SPEED, dwell_s=dwell)
+    res = exact(DEPOT, cands, w, SPEED, dwell_s=dwell)
     assert res.status == 'optimal'
     assert res.objective == pytest.approx(obj, rel=1e-9)
     pts = [cands[i][res.choice[i]] for i in range(5)]
@@ -119,17 +120,15 @@ def test_exact_with_dwell_equals_brute_force_free_and_bounded(seed):
     shortest = brute([c[:1] for c in cands], np.zeros(5), dwell)[1]
     t_max = 0.5 * (mission + min(shortest, mission))
     bounded = brute(cands, w, dwell, t_max)
-    res = solve_exact(DEPOT, cands, w, SPEED, t_max_s=t_max, dwell_s=dwell)
+    res = exact(DEPOT, cands, w, SPEED, t_max_s=t_max, dwell_s=dwell)
     if bounded is None:
         assert res.status == 'infeasible'
     else:
         assert res.status == 'optimal' and res.mission_time_s <= t_max * (1 + 1e-9)
         assert res.objective == pytest.approx(bounded[0], rel=1e-9)
     # Less than the dwell alone: nothing fits.
-    res = solve_exact(DEPOT, cands, w, SPEED, t_max_s=0.99 * dwell.sum(), dwell_s=dwell)
+    res = exact(DEPOT, cands, w, SPEED, t_max_s=0.99 * dwell.sum(), dwell_s=dwell)
     assert res.status == 'infeasible'
-    with pytest.raises(InvalidInputError, match='dwell_s'):
-        solve_exact(DEPOT, cands, w, SPEED, dwell_s=dwell[:-1])
 
 
 @pytest.mark.parametrize('form', ['flow', 'bigm'])
@@ -138,7 +137,7 @@ def test_order_milp_and_dp_with_dwell_equal_brute_force(form, seed):
     cands, w, dwell = instance(10 + seed, 5)
     pts = np.vstack(cands)
     obj, mission, _, _ = brute(cands, w, dwell)
-    times = travel_times_s(DEPOT, pts, SPEED, dwell)
+    times = times_s(DEPOT, pts, SPEED, dwell)
     order, value = min_weighted_latency_order(times, w)
     assert value == pytest.approx(obj, rel=1e-9)
     res = solve_order_milp(times, w, form=form, time_limit_s=60.0)
@@ -182,7 +181,7 @@ def test_kernels_with_hover_equal_the_simulated_flight(seed):
 def test_iterated_local_search_with_hover_finds_the_brute_force_optimum(seed):
     pts, w, dwell, dist, d0 = _planar(40 + seed, 7)
     best = brute([p[None] for p in pts], w, dwell)
-    order = ils_order(pts, DEPOT, w, math.inf, np.random.default_rng(seed), 30,
+    order = ils_order(dist, d0, w, math.inf, np.random.default_rng(seed), 30,
                       hover=dwell * SPEED)
     assert fly(order, pts, w, dwell)[0] == pytest.approx(best[0], rel=1e-9)
     # With a flight budget (the dwell taken off) that the free optimum exceeds.
@@ -190,7 +189,7 @@ def test_iterated_local_search_with_hover_finds_the_brute_force_optimum(seed):
     bounded = brute([p[None] for p in pts], w, dwell, t_max)
     if bounded is None:
         pytest.skip('no order fits')
-    order = ils_order(pts, DEPOT, w, (t_max - dwell.sum()) * SPEED,
+    order = ils_order(dist, d0, w, (t_max - dwell.sum()) * SPEED,
                       np.random.default_rng(seed), 40, hover=dwell * SPEED)
     obj, mission = fly(order, pts, w, dwell)
     assert mission <= t_max * (1 + 1e-9)
@@ -215,18 +214,18 @@ def test_every_method_with_dwell_passes_the_checker_and_is_deterministic(method)
     dwell[rank[-1]] = 45.0
     dpb = with_dwell(pb, dwell)
     seen = []
-    a = solve(dpb, method, 600.0, 3, lambda *p: seen.append(p), cfg.planner)
-    b = solve(dpb, method, 600.0, 3, None, cfg.planner)
+    a = solve(dpb, settings(cfg, method, 3), seen.append)
+    b = solve(dpb, settings(cfg, method, 3))
     assert a.success and a.feasible
     # The best objective the method reported while searching is the tour's (with dwell).
-    assert [p[1] for p in seen if math.isfinite(p[1])][-1] == pytest.approx(a.tour.objective)
-    check_tour(a.tour, list(dpb.areas), np.array(dpb.station_m), dpb.altitude_m,
-               dpb.speed_mps, dpb.iw, dpb.los.cuboids)
+    assert [p.best_objective_s for p in seen
+            if math.isfinite(p.best_objective_s)][-1] == pytest.approx(a.tour.objective)
+    check(a.tour, dpb)
     assert a.tour.objective == b.tour.objective and a.tour.service == b.tour.service
     assert a.tour.mission_time_s > sum(dwell)
     if method == 'exact':
         # Hovering only delays: the optimum without it is at least as good.
-        plain = solve(pb, method, 600.0, 3, None, cfg.planner)
+        plain = solve(pb, settings(cfg, method, 3))
         assert plain.tour.objective <= a.tour.objective
 
 
@@ -235,19 +234,20 @@ def test_default_with_dwell_is_optimal_for_one_node_per_user():
     # on the way): the default's tour must be the brute-force optimum of the simulated
     # flight (its points cannot move).
     pb, cfg = make(seed=7, n_users=5)
-    station = np.array(pb.station_m)
-    above = np.array([station[0], station[1], pb.altitude_m])
-    climb = (pb.altitude_m - station[2]) / pb.speed_mps
+    station = np.array(pb.vehicle.station_m)
+    altitude, speed = pb.vehicle.altitude_m, pb.vehicle.speed_mps
+    above = np.array([station[0], station[1], altitude])
+    climb = (altitude - station[2]) / speed
     single = one_node_each(pb.areas, np.random.default_rng(7))
     # A long service of the second most urgent user changes the best order.
     dwell = np.array([600.0, 1.0, 1.0, 1.0, 1.0])
     dpb = with_dwell(dataclasses.replace(pb, areas=tuple(single)), dwell)
-    res = solve(dpb, 'default', 60.0, 0, None, cfg.planner)
+    res = solve(dpb, settings(cfg, 'default', 0, 60.0))
     assert res.success
     pts = [a.points_xyz_m[0] for a in dpb.areas]
     w = np.array([a.user.w for a in dpb.areas]) ** dpb.iw
-    best = brute([p[None] for p in pts], w, dwell, start=above, speed=pb.speed_mps)
-    without = brute([p[None] for p in pts], w, np.zeros(5), start=above, speed=pb.speed_mps)
+    best = brute([p[None] for p in pts], w, dwell, start=above, speed=speed)
+    without = brute([p[None] for p in pts], w, np.zeros(5), start=above, speed=speed)
     assert best[2] != without[2], 'the instance must tell dwell from no dwell'
     assert res.tour.stop_users == best[2]
     # Times count from leaving the station: the climb comes first for everyone.

@@ -3,13 +3,12 @@
 import itertools
 import math
 
+from latency_oracle import exact, min_weighted_latency_order, times_s
 import numpy as np
 import pytest
 
 from uav_priority_planner.core.errors import InvalidInputError
 from uav_priority_planner.core.optimize.exact import solve_exact
-from uav_priority_planner.core.optimize.latency_dp import (min_weighted_latency_order,
-                                                           travel_times_s)
 from uav_priority_planner.core.optimize.milp import solve_order_milp
 
 DEPOT = np.array([0.0, 0.0, 0.0])
@@ -64,7 +63,7 @@ def test_matches_brute_force(n, kmax):
     rng = np.random.default_rng(10 * n + kmax)
     for _ in range(3):
         cands, w = _instance(rng, n, kmax)
-        _check(solve_exact(DEPOT, cands, w, SPEED), cands, w, _brute(cands, w)[0])
+        _check(exact(DEPOT, cands, w, SPEED), cands, w, _brute(cands, w)[0])
 
 
 @pytest.mark.parametrize('n,kmax', [(2, 3), (3, 3), (4, 2), (5, 1), (4, 3), (5, 2)])
@@ -84,7 +83,7 @@ def test_binding_t_max_matches_brute_force(n, kmax):
             continue
         t_max = shortest + 0.3 * (free_mission - shortest)
         expected = _brute(cands, w, t_max)
-        res = solve_exact(DEPOT, cands, w, SPEED, t_max)
+        res = exact(DEPOT, cands, w, SPEED, t_max)
         _check(res, cands, w, expected[0], t_max)
         assert res.objective >= free_obj * (1 - 1e-12)
         binding += 1
@@ -95,10 +94,10 @@ def test_infeasible():
     rng = np.random.default_rng(5)
     cands, w = _instance(rng, 4, 2)
     far = max(min(2 * np.linalg.norm(p - DEPOT) / SPEED for p in c) for c in cands)
-    res = solve_exact(DEPOT, cands, w, SPEED, 0.99 * far)
+    res = exact(DEPOT, cands, w, SPEED, 0.99 * far)
     assert res.status == 'infeasible' and not res.success and res.order == []
     # Every user reachable alone, but not all in one tour.
-    res = solve_exact(DEPOT, cands, w, SPEED, 1.01 * far)
+    res = exact(DEPOT, cands, w, SPEED, 1.01 * far)
     expected = _brute(cands, w, 1.01 * far)
     if expected is None:
         assert res.status == 'infeasible'
@@ -112,8 +111,8 @@ def test_one_candidate_equals_latency_dp(n):
     for _ in range(2):
         cands, w = _instance(rng, n, 1)
         pts = np.vstack(cands)
-        _, expected = min_weighted_latency_order(travel_times_s(DEPOT, pts, SPEED), w)
-        res = solve_exact(DEPOT, cands, w, SPEED)
+        _, expected = min_weighted_latency_order(times_s(DEPOT, pts, SPEED), w)
+        res = exact(DEPOT, cands, w, SPEED)
         _check(res, cands, w, expected)
         assert res.choice == [0] * n
 
@@ -122,10 +121,10 @@ def test_binding_t_max_equals_flow_milp_at_n8():
     rng = np.random.default_rng(77)
     for _ in range(2):
         cands, w = _instance(rng, 8, 1)
-        free = solve_exact(DEPOT, cands, w, SPEED)
+        free = exact(DEPOT, cands, w, SPEED)
         t_max = 0.97 * free.mission_time_s
-        tight = solve_exact(DEPOT, cands, w, SPEED, t_max)
-        times = travel_times_s(DEPOT, np.vstack(cands), SPEED)
+        tight = exact(DEPOT, cands, w, SPEED, t_max)
+        times = times_s(DEPOT, np.vstack(cands), SPEED)
         milp = solve_order_milp(times, w, t_max, form='flow', time_limit_s=60.0)
         assert milp.status == tight.status
         if tight.success:
@@ -136,23 +135,26 @@ def test_binding_t_max_equals_flow_milp_at_n8():
 def test_label_limit_and_empty():
     rng = np.random.default_rng(3)
     cands, w = _instance(rng, 6, 2)
-    free = solve_exact(DEPOT, cands, w, SPEED)
-    res = solve_exact(DEPOT, cands, w, SPEED, 0.9 * free.mission_time_s, max_labels=1)
+    free = exact(DEPOT, cands, w, SPEED)
+    res = exact(DEPOT, cands, w, SPEED, 0.9 * free.mission_time_s, max_labels=1)
     assert res.status in ('label_limit', 'infeasible') and not res.success
-    res = solve_exact(DEPOT, [], [], SPEED)
+    res = exact(DEPOT, [], [], SPEED)
     assert res.success and res.order == [] and res.objective == 0.0
 
 
 def test_invalid_inputs():
-    with pytest.raises(InvalidInputError):
-        solve_exact([0.0, 0.0], [np.zeros((1, 3))], [1.0], SPEED)
-    with pytest.raises(InvalidInputError):
-        solve_exact(DEPOT, [np.zeros((1, 3))], [1.0, 2.0], SPEED)
-    with pytest.raises(InvalidInputError):
-        solve_exact(DEPOT, [np.zeros((0, 3))], [1.0], SPEED)
-    with pytest.raises(InvalidInputError):
-        solve_exact(DEPOT, [np.zeros((1, 3))], [-1.0], SPEED)
-    with pytest.raises(InvalidInputError):
-        solve_exact(DEPOT, [np.zeros((1, 3))], [1.0], 0.0)
-    with pytest.raises(InvalidInputError):
-        solve_exact(DEPOT, [np.zeros((1, 3))], [1.0], SPEED, t_max_s=math.nan)
+    ok = times_s(DEPOT, np.zeros((1, 3)), SPEED)
+    with pytest.raises(InvalidInputError, match='times_s'):
+        solve_exact(ok[:1], [1], [1.0])                        # not (K + 1, K + 1)
+    with pytest.raises(InvalidInputError, match='candidate sets'):
+        solve_exact(ok, [1], [1.0, 2.0])
+    with pytest.raises(InvalidInputError, match='sizes'):
+        solve_exact(times_s(DEPOT, np.zeros((0, 3)), SPEED), [0], [1.0])
+    with pytest.raises(InvalidInputError, match='weights'):
+        solve_exact(ok, [1], [-1.0])
+    with pytest.raises(InvalidInputError, match='times_s'):
+        solve_exact(np.full((2, 2), math.nan), [1], [1.0])
+    with pytest.raises(InvalidInputError, match='t_max_s'):
+        solve_exact(ok, [1], [1.0], t_max_s=math.nan)
+    with pytest.raises(InvalidInputError, match='speed_mps'):
+        times_s(DEPOT, np.zeros((1, 3)), 0.0)

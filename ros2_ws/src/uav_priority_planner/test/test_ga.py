@@ -8,14 +8,21 @@ from plan_oracle import sampled_blocked
 import pytest
 from test_optimize import scene
 
+from uav_priority_planner.core.config import GAConfig, LinkConfig, PlannerConfig
 from uav_priority_planner.core.errors import ConfigError
 from uav_priority_planner.core.geometry.los import LosIndex
-from uav_priority_planner.core.link import LinkBudget
-from uav_priority_planner.core.optimize.ga import _order_crossover, GAParams, solve_ga
+from uav_priority_planner.core.optimize.ga import _order_crossover, solve_ga
+from uav_priority_planner.core.optimize.problem import Problem, Vehicle
 from uav_priority_planner.core.service_area import service_area_grid, ServiceArea
 from uav_priority_planner.core.users import GroundUser
 
 SPEED = 5.0
+
+
+def ga(areas, station, altitude, t_max, iw, params, progress=None, seed=0):
+    """Run :func:`solve_ga` on the areas with a problem and settings of these values."""
+    problem = Problem(areas, Vehicle(tuple(station), altitude, SPEED, t_max), iw, None)
+    return solve_ga(problem, PlannerConfig(method='ga', iw=iw, seed=seed, ga=params), progress)
 
 
 def real_areas(seed=3, n_users=6):
@@ -23,7 +30,7 @@ def real_areas(seed=3, n_users=6):
     obstacle_map, users = scene(seed=seed, n_users=n_users)
     los = LosIndex(obstacle_map.cuboids)
     altitude = obstacle_map.tallest_m() + 10.0
-    areas = [service_area_grid(u, LinkBudget(), altitude, 10.0, los) for u in users]
+    areas = [service_area_grid(u, LinkConfig(), altitude, 10.0, los) for u in users]
     areas = [a for a in areas if not a.empty]
     return obstacle_map.cuboids, users, areas, np.array([0.0, 0.0, 0.0]), altitude
 
@@ -73,18 +80,18 @@ def check_tour(tour, areas, station, altitude, iw, t_max, cuboids=None):
 
 def test_ga_plan_passes_the_independent_checks_and_is_deterministic():
     cuboids, _, areas, station, altitude = real_areas()
-    params = GAParams(population=60, generations=80)
+    params = GAConfig(population=60, generations=80)
     seen = []
-    a = solve_ga(areas, station, altitude, SPEED, 2100.0, 2.0, params,
-                 lambda *args: seen.append(args), seed=7)
-    b = solve_ga(areas, station, altitude, SPEED, 2100.0, 2.0, params, seed=7)
+    a = ga(areas, station, altitude, 2100.0, 2.0, params, seen.append, seed=7)
+    b = ga(areas, station, altitude, 2100.0, 2.0, params, seed=7)
     assert a.status == 'completed' and a.success and a.feasible
     assert a.iterations == 80 and a.details['evaluations'] == 60 + 80 * 58
     check_tour(a.tour, areas, station, altitude, 2.0, 2100.0, cuboids)
     assert np.array_equal(a.tour.path_m, b.tour.path_m)
     assert a.tour.stop_users == b.tour.stop_users and a.tour.objective == b.tour.objective
-    assert [s[0] for s in seen] == list(range(1, 81)) and all(s[1] == 80 for s in seen)
-    best = [s[2] for s in seen if not math.isnan(s[2])]
+    assert [s.iteration for s in seen] == list(range(1, 81))
+    assert all(s.iterations_total == 80 for s in seen)
+    best = [s.best_objective_s for s in seen if not math.isnan(s.best_objective_s)]
     assert best and best[-1] == pytest.approx(a.tour.objective)
     assert all(x >= y for x, y in zip(best[:-1], best[1:]))      # never worsens
 
@@ -120,8 +127,8 @@ def test_ga_finds_the_brute_force_optimum_on_tiny_instances(n):
     station = np.array([30.0, -20.0, 0.0])
     for k in range(3):
         areas = tiny_instance(rng, n)
-        params = GAParams(population=40, generations=60)
-        result = solve_ga(areas, station, 50.0, SPEED, 5000.0, 2.0, params, seed=k)
+        params = GAConfig(population=40, generations=60)
+        result = ga(areas, station, 50.0, 5000.0, 2.0, params, seed=k)
         assert result.success
         check_tour(result.tour, areas, station, 50.0, 2.0, 5000.0)
         assert result.tour.objective == pytest.approx(
@@ -142,8 +149,8 @@ def test_ga_respects_a_binding_energy_budget():
     t_max = min(lengths) + 1.0
     bound = brute_force(areas, station, 50.0, 4.0, t_max)
     assert bound > free                       # the budget binds on this instance
-    result = solve_ga(areas, station, 50.0, SPEED, t_max, 4.0,
-                      GAParams(population=40, generations=80), seed=1)
+    result = ga(areas, station, 50.0, t_max, 4.0,
+                GAConfig(population=40, generations=80), seed=1)
     assert result.success
     check_tour(result.tour, areas, station, 50.0, 4.0, t_max)
     assert result.tour.objective == pytest.approx(bound, rel=1e-9)
@@ -163,21 +170,21 @@ def sparse_instance(n=6):
 def test_the_mu_reward_drives_the_population_into_the_service_areas():
     areas = sparse_instance()
     station = np.array([0.0, 0.0, 0.0])
-    params = GAParams(population=60, generations=150)
-    result = solve_ga(areas, station, 50.0, SPEED, 2100.0, 2.0, params, seed=3)
+    params = GAConfig(population=60, generations=150)
+    result = ga(areas, station, 50.0, 2100.0, 2.0, params, seed=3)
     assert result.success and result.status == 'completed'
     check_tour(result.tour, areas, station, 50.0, 2.0, 2100.0)
     # Without the reward, nothing pushes the points into the 1.3 % of valid nodes.
-    blind = solve_ga(areas, station, 50.0, SPEED, 2100.0, 2.0,
-                     GAParams(population=60, generations=150, mu=0.0), seed=3)
+    blind = ga(areas, station, 50.0, 2100.0, 2.0,
+               GAConfig(population=60, generations=150, mu=0.0), seed=3)
     assert blind.status == 'no_solution' and not blind.success and blind.tour is None
     assert 'no feasible individual' in blind.message
 
 
 def test_no_feasible_tour_within_t_max_is_no_solution():
     areas = sparse_instance(3)
-    result = solve_ga(areas, [0.0, 0.0, 0.0], 50.0, SPEED, 30.0, 2.0,
-                      GAParams(population=10, generations=5))
+    result = ga(areas, [0.0, 0.0, 0.0], 50.0, 30.0, 2.0,
+                GAConfig(population=10, generations=5))
     assert result.status == 'no_solution' and result.tour is None and not result.feasible
 
 
@@ -210,11 +217,11 @@ def test_order_crossover_matches_the_textbook_example():
     ('mu', math.nan)])
 def test_invalid_parameters_name_the_field(field, value):
     with pytest.raises(ConfigError, match=field):
-        GAParams(**{field: value})
+        GAConfig(**{field: value})
 
 
 def test_cross_field_parameter_checks_name_the_field():
     with pytest.raises(ConfigError, match='elite'):
-        GAParams(population=10, elite=10)
+        GAConfig(population=10, elite=10)
     with pytest.raises(ConfigError, match='tournament'):
-        GAParams(population=10, tournament=11)
+        GAConfig(population=10, tournament=11)

@@ -66,9 +66,7 @@ def test_latency_dp_equals_brute_force(seed):
 @pytest.mark.parametrize('seed', range(8))
 def test_iterated_local_search_finds_the_brute_force_optimum_at_n8(seed):
     pts, above, w, dist, d0 = instance(100 + seed, 8)
-    xyz = np.column_stack([pts, np.zeros(8)])
-    order = ils_order(xyz, np.array([*above, 0.0]), w, math.inf, np.random.default_rng(seed),
-                      kicks=30)
+    order = ils_order(dist, d0, w, math.inf, np.random.default_rng(seed), kicks=30)
     best, _ = brute_force(d0, dist, w)
     lat = kernels.evaluate(np.array(order), dist, d0, w, np.zeros(len(w)))[0]
     assert lat == pytest.approx(best, rel=1e-9)
@@ -85,9 +83,7 @@ def test_iterated_local_search_respects_a_binding_budget(seed):
     if free_len <= shortest * (1 + 1e-9):
         pytest.skip('the free optimum is already the shortest tour')
     bounded, _ = brute_force(d0, dist, w, budget)
-    xyz = np.column_stack([pts, np.zeros(7)])
-    order = np.array(ils_order(xyz, np.array([*above, 0.0]), w, budget,
-                               np.random.default_rng(seed), kicks=40))
+    order = np.array(ils_order(dist, d0, w, budget, np.random.default_rng(seed), kicks=40))
     lat, length = kernels.evaluate(order, dist, d0, w, np.zeros(len(w)))
     assert length <= budget + 1e-9
     assert lat == pytest.approx(bounded, rel=1e-9)

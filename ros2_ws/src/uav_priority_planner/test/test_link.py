@@ -7,11 +7,12 @@ import numpy as np
 import pytest
 from scipy.optimize import brentq
 
+from uav_priority_planner.core.config import LinkConfig
 from uav_priority_planner.core.errors import InvalidInputError
-from uav_priority_planner.core.link import (ber_at_distance, d_max_m, LinkBudget, required_ber,
+from uav_priority_planner.core.link import (ber_at_distance, d_max_m, required_ber,
                                             snr_at_distance)
 
-LINK = LinkBudget()
+LINK = LinkConfig()
 
 
 def test_d_max_decreases_with_priority():
@@ -72,6 +73,6 @@ def test_bad_priority_raises(w):
 
 def test_bad_link_parameters_raise():
     with pytest.raises(InvalidInputError, match='bandwidth_hz'):
-        LinkBudget(bandwidth_hz=-1.0)
+        LinkConfig(bandwidth_hz=-1.0)
     with pytest.raises(InvalidInputError, match='ber_highest_priority'):
-        LinkBudget(ber_highest_priority=1e-2, ber_lowest_priority=1e-3)
+        LinkConfig(ber_highest_priority=1e-2, ber_lowest_priority=1e-3)

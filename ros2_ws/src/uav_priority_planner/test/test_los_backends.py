@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 from test_los import box, CASES
 
-from uav_priority_planner.core.config import MapOptions
+from uav_priority_planner.core.config import BuildingsConfig
 from uav_priority_planner.core.constants import LOS_TOLERANCE_M
 from uav_priority_planner.core.errors import InvalidInputError, MapLoadError
 from uav_priority_planner.core.geometry import los_kernel
@@ -136,7 +136,7 @@ def test_other_tolerances_agree(downtown):
 
 def test_random_segments_on_the_helsinki_map():
     try:
-        cub = load_map(default_map_path(), MapOptions()).cuboids
+        cub = load_map(default_map_path(), BuildingsConfig()).cuboids
     except MapLoadError as err:
         pytest.skip(str(err))
     rng = np.random.default_rng(3)

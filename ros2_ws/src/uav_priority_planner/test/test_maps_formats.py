@@ -16,7 +16,7 @@ import pyproj
 import pytest
 import shapely
 import trimesh
-from uav_priority_planner.core.config import MapOptions
+from uav_priority_planner.core.config import BuildingsConfig
 from uav_priority_planner.core.errors import MapLoadError
 from uav_priority_planner.core.frames import enu_to_geodetic, geodetic_to_enu, GeodeticOrigin
 from uav_priority_planner.core.maps import load_map, write_cuboid_json
@@ -29,7 +29,7 @@ GEOJSON = DATA / f'{STEM}_epsg3067.geojson'
 CITYJSON2 = DATA / f'{STEM}.city.json'
 CITYJSON11 = DATA / f'{STEM}_cityjson11.json'
 MESH_ORIGIN = GeodeticOrigin(60.1700, 24.9510, 0.0)
-MESH_OPTIONS = MapOptions(mesh_origin_lat_deg=60.1700, mesh_origin_lon_deg=24.9510)
+MESH_OPTIONS = BuildingsConfig(mesh_origin_lat_deg=60.1700, mesh_origin_lon_deg=24.9510)
 MESH_IDS = (DATA / f'{STEM}_mesh_ids.txt').read_text(encoding='utf-8').split()
 #: Where the comparisons between formats are made.
 ORIGIN = GeodeticOrigin(60.1698, 24.9507, 0.0)
@@ -118,7 +118,7 @@ def _truth(path=OSM, parts=True) -> _Truth:
 
 @pytest.fixture(scope='module')
 def osm_map():
-    return load_map(OSM, MapOptions(), ORIGIN)
+    return load_map(OSM, BuildingsConfig(), ORIGIN)
 
 
 # --- OSM XML -----------------------------------------------------------------------------
@@ -162,7 +162,7 @@ def test_osm_cut_against_osmium(osm_map):
 
 def test_osm_without_building_parts():
     truth = _truth(parts=False)
-    m = load_map(OSM, MapOptions(building_parts=False), ORIGIN)
+    m = load_map(OSM, BuildingsConfig(building_parts=False), ORIGIN)
     assert set(_by_id(m)) == set(truth.tags)
     assert len(truth.tags) == 23  # 17 plain buildings and 6 church parts tagged building
     _assert_cover(m)
@@ -203,7 +203,7 @@ def test_osm_height_units(tmp_path, osm_map, style):
     def change(tags):
         return {k: convert(v) if k in ('height', 'min_height') else v for k, v in tags.items()}
 
-    m = load_map(_rewrite_osm(tmp_path / f'{style}.osm', change), MapOptions(), ORIGIN)
+    m = load_map(_rewrite_osm(tmp_path / f'{style}.osm', change), BuildingsConfig(), ORIGIN)
     before = _by_id(osm_map)
     after = _by_id(m)
     assert set(after) == set(before)
@@ -215,7 +215,7 @@ def test_osm_height_units(tmp_path, osm_map, style):
 
 def test_osm_unclosed_building_way_is_counted(tmp_path):
     path = _rewrite_osm(tmp_path / 'open.osm', drop_last_node_of=419479428)
-    m = load_map(path, MapOptions(), ORIGIN)
+    m = load_map(path, BuildingsConfig(), ORIGIN)
     assert 'way/419479428' not in _by_id(m)
     assert m.stats.skipped == {'missing node locations': 24, 'incomplete multipolygon': 2,
                                'unclosed ring': 1}
@@ -227,7 +227,7 @@ def test_osm_bad_heights(tmp_path, value, reason):
     def change(tags):
         return {**tags, 'height': value} if tags.get('name') == 'Helsingin tuomiokirkko' \
             else tags
-    m = load_map(_rewrite_osm(tmp_path / 'bad.osm', change), MapOptions(), ORIGIN)
+    m = load_map(_rewrite_osm(tmp_path / 'bad.osm', change), BuildingsConfig(), ORIGIN)
     cathedral = _by_id(m).get('way/419479428')
     if reason:
         assert cathedral is None and m.stats.skipped[reason] == 1
@@ -244,7 +244,7 @@ def test_geojson_epsg3067_matches_the_osm_cut(osm_map):
     # Hand check: TM35FIN coordinates of Helsinki centre, easting ~386 km, northing ~6672 km.
     x, y = data['features'][0]['geometry']['coordinates'][0][0]
     assert 385_000 < x < 388_000 and 6_671_000 < y < 6_674_000
-    m = load_map(GEOJSON, MapOptions(), ORIGIN)
+    m = load_map(GEOJSON, BuildingsConfig(), ORIGIN)
     assert m.stats.skipped == {}
     osm, got = _by_id(osm_map), _by_id(m)
     assert set(got) == set(osm)
@@ -261,7 +261,7 @@ def test_geojson_with_an_unreadable_crs(tmp_path):
     path = tmp_path / 'badcrs.geojson'
     path.write_text(json.dumps(data), encoding='utf-8')
     with pytest.raises(MapLoadError, match=r'badcrs\.geojson.*EPSG::999999'):
-        load_map(path, MapOptions())
+        load_map(path, BuildingsConfig())
 
 
 # --- CityJSON ----------------------------------------------------------------------------
@@ -287,7 +287,7 @@ def test_cityjson_matches_the_osm_cut(osm_map, path, version, epsg):
     assert data['metadata']['referenceSystem'].endswith(f'/EPSG/0/{epsg}')
     kinds = Counter(o['type'] for o in data['CityObjects'].values())
     assert kinds == {'Building': 17, 'BuildingPart': 18}
-    m = load_map(path, MapOptions(), ORIGIN)
+    m = load_map(path, BuildingsConfig(), ORIGIN)
     assert m.stats.skipped == {}
     assert (m.stats.buildings, m.stats.height_from_geometry) == (35, 35)
     osm, got = _by_id(osm_map), _by_id(m)
@@ -328,7 +328,7 @@ def test_cityjson_bad_objects_are_counted(tmp_path):
                     for i in ring:
                         if data['vertices'][i][2] > 10_000:
                             data['vertices'][i][2] += 2_000_000
-    m = load_map(_edit_cityjson(tmp_path, edit), MapOptions(), ORIGIN)
+    m = load_map(_edit_cityjson(tmp_path, edit), BuildingsConfig(), ORIGIN)
     assert m.stats.skipped == {'vertex index out of range': 1, 'invalid height': 1}
     assert m.stats.buildings == 33
 
@@ -342,7 +342,7 @@ def test_cityjson_bad_objects_are_counted(tmp_path):
 def test_cityjson_errors_name_the_file(tmp_path, edit, match):
     path = _edit_cityjson(tmp_path, edit, 'broken.city.json')
     with pytest.raises(MapLoadError, match='broken.city.json') as err:
-        load_map(path, MapOptions())
+        load_map(path, BuildingsConfig())
     assert match in str(err.value)
 
 
@@ -350,7 +350,7 @@ def test_cityjson_errors_name_the_file(tmp_path, edit, match):
 
 @pytest.fixture(scope='module')
 def osm_at_mesh_origin():
-    return _by_id(load_map(OSM, MapOptions(), MESH_ORIGIN))
+    return _by_id(load_map(OSM, BuildingsConfig(), MESH_ORIGIN))
 
 
 def _assert_mesh_matches(m, osm):
@@ -372,8 +372,8 @@ def test_z_up_meshes(osm_at_mesh_origin, suffix):
 
 def test_y_up_glb(osm_at_mesh_origin):
     path = DATA / f'{STEM}_yup.glb'
-    m = load_map(path, MapOptions(mesh_origin_lat_deg=60.17, mesh_origin_lon_deg=24.951,
-                                  mesh_up_axis='y'))
+    m = load_map(path, BuildingsConfig(mesh_origin_lat_deg=60.17, mesh_origin_lon_deg=24.951,
+                                       mesh_up_axis='y'))
     _assert_mesh_matches(m, osm_at_mesh_origin)
     # Read as z up, the same file is the buildings lying on their side: other prisms.
     wrong = load_map(path, MESH_OPTIONS)
@@ -383,19 +383,19 @@ def test_y_up_glb(osm_at_mesh_origin):
 def test_mesh_origin_from_load_map_and_a_different_map_origin(osm_at_mesh_origin):
     path = DATA / f'{STEM}.obj'
     # Without a mesh origin in the options, the map origin is the mesh's.
-    same = load_map(path, MapOptions(), MESH_ORIGIN)
+    same = load_map(path, BuildingsConfig(), MESH_ORIGIN)
     _assert_mesh_matches(same, osm_at_mesh_origin)
     # A map origin elsewhere: the footprints are carried to it through geodetic coordinates.
     moved = load_map(path, MESH_OPTIONS, ORIGIN)
     assert moved.origin == ORIGIN
-    osm = _by_id(load_map(OSM, MapOptions(), ORIGIN))
+    osm = _by_id(load_map(OSM, BuildingsConfig(), ORIGIN))
     for key, b in zip(MESH_IDS, moved.buildings):
         assert b.footprint.hausdorff_distance(osm[key].footprint) < SAME_M, key
 
 
 def test_mesh_without_origin_is_an_error():
     with pytest.raises(MapLoadError, match=r'helsinki_senate_square\.stl.*no geodetic origin'):
-        load_map(DATA / f'{STEM}.stl', MapOptions())
+        load_map(DATA / f'{STEM}.stl', BuildingsConfig())
 
 
 def test_mesh_components(tmp_path):
@@ -443,7 +443,7 @@ def test_cuboid_json_round_trip(tmp_path, osm_map):
     assert data['origin'] == ORIGIN.to_dict()
     assert set(data['cuboids'][0]) == {'id', 'center_x_m', 'center_y_m', 'length_m', 'width_m',
                                        'yaw_rad', 'base_m', 'top_m'}
-    m = load_map(path, MapOptions())
+    m = load_map(path, BuildingsConfig())
     assert m.origin == osm_map.origin
     a, b = m.cuboids, osm_map.cuboids
     for name in ('center_xy_m', 'length_m', 'width_m', 'yaw_rad', 'base_m', 'top_m'):
@@ -455,7 +455,7 @@ def test_cuboid_json_round_trip(tmp_path, osm_map):
 def test_cuboid_json_in_another_frame(tmp_path, osm_map):
     path = write_cuboid_json(osm_map, tmp_path / 'senate.json')
     other = GeodeticOrigin(60.1710, 24.9490, 0.0)
-    m = load_map(path, MapOptions(), other)
+    m = load_map(path, BuildingsConfig(), other)
     assert m.origin == other
     # Every original corner, carried to the new frame, lies in its cuboid there.
     corners = osm_map.cuboids.corners_xy()
@@ -495,7 +495,7 @@ def test_cuboid_json_bad_entries(tmp_path):
                         {**data['cuboids'][0], 'id': 'nan', 'yaw_rad': float('nan')},
                         {'id': 'short'}, 'not an object']
     path.write_text(json.dumps(data), encoding='utf-8')
-    m = load_map(path, MapOptions())
+    m = load_map(path, BuildingsConfig())
     assert m.cuboids.building_ids == ('a', 'b')
     assert m.stats.skipped == {'length_m and width_m must be > 0': 1, 'invalid height': 1,
                                'non-finite yaw_rad': 1, 'missing or non-numeric center_x_m': 1,
@@ -508,7 +508,7 @@ def test_cuboid_json_bad_entries(tmp_path):
         bad = tmp_path / 'bad.json'
         bad.write_text(json.dumps(broken), encoding='utf-8')
         with pytest.raises(MapLoadError, match=r'bad\.json') as err:
-            load_map(bad, MapOptions())
+            load_map(bad, BuildingsConfig())
         assert match in str(err.value)
 
 
@@ -519,26 +519,26 @@ def test_json_dispatch_by_content(tmp_path):
     # GeoJSON named .json and a cuboid file.
     geo = tmp_path / 'buildings.json'
     geo.write_text(GEOJSON.read_text(encoding='utf-8'), encoding='utf-8')
-    assert load_map(geo, MapOptions(), ORIGIN).stats.buildings == 36
+    assert load_map(geo, BuildingsConfig(), ORIGIN).stats.buildings == 36
     other = tmp_path / 'other.json'
     other.write_text('{"type": "Topology", "objects": {}}', encoding='utf-8')
     with pytest.raises(MapLoadError, match=r'other\.json.*neither a GeoJSON FeatureCollection'):
-        load_map(other, MapOptions())
+        load_map(other, BuildingsConfig())
 
 
 def test_extension_and_content_disagree(tmp_path):
     city_as_geojson = tmp_path / 'city.geojson'
     city_as_geojson.write_text(CITYJSON2.read_text(encoding='utf-8'), encoding='utf-8')
     with pytest.raises(MapLoadError, match=r'city\.geojson.*not a GeoJSON.*CityJSON'):
-        load_map(city_as_geojson, MapOptions())
+        load_map(city_as_geojson, BuildingsConfig())
     geojson_as_city = tmp_path / 'geo.city.json'
     geojson_as_city.write_text(GEOJSON.read_text(encoding='utf-8'), encoding='utf-8')
     with pytest.raises(MapLoadError, match=r'geo\.city\.json.*not a CityJSON'):
-        load_map(geojson_as_city, MapOptions())
+        load_map(geojson_as_city, BuildingsConfig())
     xml_as_pbf = tmp_path / 'cut.osm.pbf'
     xml_as_pbf.write_bytes(OSM.read_bytes())
     with pytest.raises(MapLoadError, match=r'cut\.osm\.pbf.*PBF'):
-        load_map(xml_as_pbf, MapOptions())
+        load_map(xml_as_pbf, BuildingsConfig())
 
 
 def test_geojson_nan_and_absurd_heights_are_skipped(tmp_path):
@@ -548,7 +548,7 @@ def test_geojson_nan_and_absurd_heights_are_skipped(tmp_path):
     data['features'][2]['properties']['height'] = -3
     path = tmp_path / 'heights.geojson'
     path.write_text(json.dumps(data), encoding='utf-8')  # json writes NaN, Python reads it
-    m = load_map(path, MapOptions(), ORIGIN)
+    m = load_map(path, BuildingsConfig(), ORIGIN)
     assert m.stats.skipped == {'invalid height': 3}
     assert m.stats.buildings == 33
 

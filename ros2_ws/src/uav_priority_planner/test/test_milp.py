@@ -3,12 +3,11 @@
 import itertools
 import math
 
+from latency_oracle import min_weighted_latency_order, times_s, weighted_latency
 import numpy as np
 import pytest
 
 from uav_priority_planner.core.errors import InvalidInputError
-from uav_priority_planner.core.optimize.latency_dp import (min_weighted_latency_order,
-                                                           travel_times_s, weighted_latency)
 from uav_priority_planner.core.optimize.milp import solve_order_milp
 
 FORMS = ('flow', 'bigm')
@@ -16,7 +15,7 @@ FORMS = ('flow', 'bigm')
 
 def _instance(rng, n):
     pts = np.column_stack([rng.uniform(-500, 500, (n, 2)), np.full(n, 80.0)])
-    times = travel_times_s([0.0, 0.0, 0.0], pts, 5.0)
+    times = times_s([0.0, 0.0, 0.0], pts, 5.0)
     return times, rng.uniform(0.01, 1.0, n) ** 2
 
 
@@ -107,7 +106,7 @@ def test_no_users(form):
 def test_zero_weights_and_coincident_points(form):
     # Two coincident users (zero-length arcs) and zero weights: subtours must still be cut.
     pts = np.array([[300.0, 0, 0], [300.0, 0, 0], [0, 400.0, 0], [-200.0, -100.0, 0]])
-    times = travel_times_s([0.0, 0.0, 0.0], pts, 5.0)
+    times = times_s([0.0, 0.0, 0.0], pts, 5.0)
     for w in (np.array([0.0, 0.0, 1.0, 0.5]), np.array([1.0, 0.0, 0.0, 0.0]), np.zeros(4)):
         expected = _brute(times, w)[0]
         _check(solve_order_milp(times, w, form=form), times, w, expected)

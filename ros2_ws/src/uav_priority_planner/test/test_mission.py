@@ -11,15 +11,15 @@ import numpy as np
 from pymavlink import mavutil
 import pytest
 from uav_priority_planner.core import mission
-from uav_priority_planner.core.config import load_config
+from uav_priority_planner.core.config import LinkConfig, load_config
 from uav_priority_planner.core.errors import InvalidInputError
 from uav_priority_planner.core.frames import enu_to_geodetic, geodetic_to_enu, GeodeticOrigin
-from uav_priority_planner.core.link import LinkBudget
 from uav_priority_planner.core.mission import (
     hold_time_s, items_from_dicts, items_to_dicts, mission_items_from_plan, MissionItem)
+from uav_priority_planner.core.optimize.problem import Problem, Vehicle
 from uav_priority_planner.core.optimize.tour import Tour
 from uav_priority_planner.core.plan import Plan, PlannedUser, Waypoint
-from uav_priority_planner.core.planning import _build_plan
+from uav_priority_planner.core.planning import build_plan
 from uav_priority_planner.core.users import GroundUser
 
 # WGS84 defining constants, for an independent small-offset check of the coordinates.
@@ -35,7 +35,7 @@ def make_plan(waypoints, station=STATION, speed_mps=12.5, origin=ORIGIN) -> Plan
     user = PlannedUser(user_id='u1', w=0.8, position_m=(100.0, 0.0, 0.0), d_max_m=80.0,
                        served=True, t_s=13.0, service_xyz_m=(100.0, 0.0, 52.5))
     return Plan(origin=origin, altitude_m=50.0, speed_mps=speed_mps, t_max_s=600.0, iw=0.5,
-                station_m=station, link=LinkBudget(), waypoints=tuple(waypoints),
+                station_m=station, link=LinkConfig(), waypoints=tuple(waypoints),
                 users=(user,), objective=0.8, mission_time_s=60.0, feasible=True)
 
 
@@ -467,7 +467,7 @@ DWELL_USERS = (GroundUser('a', 100.0, 0.0, 0.0, 0.9, 2.4),
 
 
 def dwell_tour_plan() -> Plan:
-    areas = [types.SimpleNamespace(user=u, d_max_m=80.0,
+    areas = [types.SimpleNamespace(user=u, d_max_m=80.0, empty=u.user_id == 'f',
                                    reason='no service area' if u.user_id == 'f' else None)
              for u in DWELL_USERS]
     servable = [a for a in areas if a.user.user_id != 'f']    # indices 0..5: a b c d e g
@@ -478,9 +478,10 @@ def dwell_tour_plan() -> Plan:
                          5: (15.0, P1, True)},
                 objective=1.0, mission_time_s=BACK_S + 5.0)
     config = load_config(None, {'uav.speed_mps': 10.0})
-    return _build_plan(types.SimpleNamespace(origin=ORIGIN), areas, servable,
-                       types.SimpleNamespace(tour=tour, feasible=True),
-                       np.array([0.0, 0.0, 0.0]), 50.0, config)
+    problem = Problem(servable, Vehicle((0.0, 0.0, 0.0), 50.0, 10.0, config.uav.t_max_s),
+                      config.planner.iw, None)
+    return build_plan(types.SimpleNamespace(origin=ORIGIN), areas, problem,
+                      types.SimpleNamespace(tour=tour, feasible=True), config)
 
 
 def test_build_plan_puts_each_stops_dwell_on_its_waypoint():

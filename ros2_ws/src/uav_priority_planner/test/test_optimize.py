@@ -3,6 +3,7 @@
 import dataclasses
 import itertools
 
+from latency_oracle import min_weighted_latency_order, times_s, weighted_latency
 import numpy as np
 from plan_oracle import check_plan
 import pytest
@@ -12,8 +13,6 @@ from uav_priority_planner.core.config import load_config
 from uav_priority_planner.core.errors import InvalidInputError
 from uav_priority_planner.core.frames import GeodeticOrigin
 from uav_priority_planner.core.obstacles import CuboidSet, ObstacleMap
-from uav_priority_planner.core.optimize.latency_dp import (min_weighted_latency_order,
-                                                           travel_times_s, weighted_latency)
 from uav_priority_planner.core.planning import plan_mission
 from uav_priority_planner.core.users import GroundUser
 
@@ -23,7 +22,7 @@ def test_dp_matches_brute_force(n):
     rng = np.random.default_rng(n)
     for _ in range(8):
         pts = np.column_stack([rng.uniform(-500, 500, (n, 2)), np.full(n, 80.0)])
-        times = travel_times_s([0.0, 0.0, 80.0], pts, 5.0)
+        times = times_s([0.0, 0.0, 80.0], pts, 5.0)
         w = rng.uniform(0.01, 1.0, n) ** 2
         order, objective = min_weighted_latency_order(times, w)
         brute = min(weighted_latency(p, times, w) for p in itertools.permutations(range(n)))
@@ -35,12 +34,12 @@ def test_dp_matches_brute_force(n):
 def test_weighted_latency_by_hand():
     # Depot at 0, points at x = 10 and x = 30 (speed 1): order (0, 1) -> t = 10, 30.
     pts = np.array([[10.0, 0, 0], [30.0, 0, 0]])
-    times = travel_times_s([0, 0, 0], pts, 1.0)
+    times = times_s([0, 0, 0], pts, 1.0)
     assert weighted_latency([0, 1], times, [1.0, 2.0]) == pytest.approx(10 + 60)
     assert weighted_latency([1, 0], times, [1.0, 2.0]) == pytest.approx(50 + 60)
     assert min_weighted_latency_order(times, [1.0, 2.0]) == ([0, 1], pytest.approx(70.0))
     with pytest.raises(InvalidInputError):
-        travel_times_s([0, 0, 0], pts, 0.0)
+        times_s([0, 0, 0], pts, 0.0)
 
 
 def scene(seed=3, n_boxes=60, n_users=8):
@@ -136,13 +135,15 @@ def test_energy_drops_the_lowest_priorities_until_the_rest_fits():
     assert max(u.w for u in dropped) <= min(u.w for u in served)
 
 
-def test_duplicate_ids_and_station_above_altitude_are_rejected():
+def test_station_above_altitude_is_rejected_before_any_service_area():
+    # (Duplicate user ids are refused where users enter: test_users_io, the registry store
+    # and the planner node's users input.)
     obstacle_map, users = scene()
-    with pytest.raises(InvalidInputError, match='duplicate user id'):
-        plan_mission(obstacle_map, users + [users[0]], config())
     cfg = load_config(None, {'station.z_m': 500.0, 'uav.altitude_m': 100.0})
+    seen = []
     with pytest.raises(InvalidInputError, match='not below the flight altitude'):
-        plan_mission(obstacle_map, users, cfg)
+        plan_mission(obstacle_map, users, cfg, seen.append)
+    assert seen == []
 
 
 def test_objective_trades_time_for_priority():
@@ -151,7 +152,7 @@ def test_objective_trades_time_for_priority():
     rng = np.random.default_rng(21)
     for _ in range(20):
         pts = np.column_stack([rng.uniform(-500, 500, (7, 2)), np.full(7, 80.0)])
-        times = travel_times_s([0.0, 0.0, 80.0], pts, 5.0)
+        times = times_s([0.0, 0.0, 80.0], pts, 5.0)
         w = rng.uniform(0.05, 1.0, 7)
         o0, _ = min_weighted_latency_order(times, w ** 0)
         o4, _ = min_weighted_latency_order(times, w ** 4)

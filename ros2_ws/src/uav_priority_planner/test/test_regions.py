@@ -7,9 +7,10 @@ import numpy as np
 import pytest
 import shapely
 
+from uav_priority_planner.core.config import LinkConfig
 from uav_priority_planner.core.errors import InvalidInputError
 from uav_priority_planner.core.geometry.los import LosIndex
-from uav_priority_planner.core.link import d_max_m, LinkBudget
+from uav_priority_planner.core.link import d_max_m
 from uav_priority_planner.core.obstacles import CuboidSet
 from uav_priority_planner.core.regions import (
     disk_polygon, DISK_SAGITTA_M, first_entry, RASTER_EPS_M, rasterize, service_region,
@@ -19,7 +20,7 @@ from uav_priority_planner.core.service_area import service_area_grid
 from uav_priority_planner.core.synthetic import synthetic_downtown
 from uav_priority_planner.core.users import GroundUser
 
-LINK = LinkBudget()
+LINK = LinkConfig()
 #: Brute-force samples per scene.
 N_SAMPLES = 20_000
 #: Brute force and region may disagree only this close to the region boundary [m].

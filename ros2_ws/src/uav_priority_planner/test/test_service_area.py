@@ -5,16 +5,17 @@ import math
 import numpy as np
 import pytest
 
+from uav_priority_planner.core.config import LinkConfig
 from uav_priority_planner.core.errors import InvalidInputError
 from uav_priority_planner.core.geometry.los import LosIndex
-from uav_priority_planner.core.link import d_max_m, LinkBudget
+from uav_priority_planner.core.link import d_max_m
 from uav_priority_planner.core.obstacles import CuboidSet
 from uav_priority_planner.core.scenario import random_users
 from uav_priority_planner.core.service_area import service_area_grid
 from uav_priority_planner.core.synthetic import synthetic_downtown
 from uav_priority_planner.core.users import GroundUser
 
-LINK = LinkBudget()
+LINK = LinkConfig()
 
 
 def test_grid_next_to_one_tall_box_matches_the_hand_shadow():

@@ -3,7 +3,7 @@
 import numpy as np
 import pytest
 import shapely
-from uav_priority_planner.core.config import MapOptions
+from uav_priority_planner.core.config import BuildingsConfig
 from uav_priority_planner.core.errors import InvalidInputError
 from uav_priority_planner.core.maps import default_map_path, load_map
 from uav_priority_planner.core.obstacles import CuboidSet
@@ -181,7 +181,7 @@ def test_union_volume_clusters_agree_with_one_global_sweep():
 
 
 def test_helsinki():
-    m = load_map(default_map_path(), MapOptions())
+    m = load_map(default_map_path(), BuildingsConfig())
     rows = []
     for height, gap, growth in ((3.0, 0.0, None), (3.0, 0.0, 0.2)):
         out, report = simplify(m.cuboids, height, gap, growth)

@@ -7,45 +7,50 @@ import math
 import numpy as np
 from plan_oracle import check_plan
 import pytest
-from test_default_solver import check_tour, problem as scene_problem
+from test_default_solver import check, problem, with_areas
 from test_optimize import config, scene
 
 from uav_priority_planner.core.config import METHODS
 from uav_priority_planner.core.errors import InvalidInputError
-from uav_priority_planner.core.optimize.solve import Problem, solve, spread_candidates
+from uav_priority_planner.core.optimize.anytime import Progress
+from uav_priority_planner.core.optimize.exact import spread_candidates
+from uav_priority_planner.core.optimize.solve import solve
 from uav_priority_planner.core.planning import plan_mission
 
 
 def make(seed=5, n_users=6, **planner):
-    areas, station, altitude, cfg, los = scene_problem(seed, n_users=n_users, **planner)
-    return (Problem(areas, station, altitude, cfg.uav.speed_mps, cfg.uav.t_max_s,
-                    cfg.planner.iw, los), cfg)
+    """Return (problem, config) of a seeded scene (6 users by default)."""
+    return problem(seed, n_users=n_users, **planner)
+
+
+def settings(cfg, method, seed=0, time_limit_s=600.0):
+    return dataclasses.replace(cfg.planner, method=method, seed=seed, time_limit_s=time_limit_s)
 
 
 @pytest.mark.parametrize('method', METHODS)
 def test_every_method_gives_a_checked_tour_and_is_deterministic(method):
-    pb, cfg = make(iterations=6, time_limit_s=600.0, **{'ga.generations': 15})
+    pb, cfg = make(5, n_users=6, iterations=6, time_limit_s=600.0, **{'ga.generations': 15})
     seen = []
-    a = solve(pb, method, 600.0, 3, lambda *p: seen.append(p), cfg.planner)
-    b = solve(pb, method, 600.0, 3, None, cfg.planner)
+    a = solve(pb, settings(cfg, method, 3), seen.append)
+    b = solve(pb, settings(cfg, method, 3))
     assert a.success and a.method == method and a.feasible
-    check_tour(a.tour, list(pb.areas), np.array(pb.station_m), pb.altitude_m, pb.speed_mps,
-               pb.iw, pb.los.cuboids)
+    check(a.tour, pb)
     assert a.tour.objective == b.tour.objective and a.tour.service == b.tour.service
-    # Progress: (elapsed s, best objective, iteration, total); the best never gets worse.
-    assert seen and all(len(p) == 4 for p in seen)
-    best = [p[1] for p in seen if math.isfinite(p[1])]
+    # Progress: one record type; the best never gets worse.
+    assert seen and all(isinstance(p, Progress) and p.stage == 'optimizing' for p in seen)
+    best = [p.best_objective_s for p in seen if math.isfinite(p.best_objective_s)]
     assert best and all(x >= y - 1e-9 for x, y in zip(best, best[1:]))
     assert best[-1] == pytest.approx(a.tour.objective)
 
 
 def test_exact_equals_brute_force_over_orders_and_candidates():
-    pb, cfg = make(seed=7, n_users=4, exact_candidates=2)
-    res = solve(pb, 'exact', 60.0, 0, None, cfg.planner)
+    pb, cfg = make(7, n_users=4, exact_candidates=2)
+    res = solve(pb, settings(cfg, 'exact'))
     assert res.status == 'optimal'
-    station = np.array(pb.station_m)
-    above = np.array([station[0], station[1], pb.altitude_m])
-    climb = (pb.altitude_m - station[2]) / pb.speed_mps
+    station = np.array(pb.vehicle.station_m)
+    altitude, speed = pb.vehicle.altitude_m, pb.vehicle.speed_mps
+    above = np.array([station[0], station[1], altitude])
+    climb = (altitude - station[2]) / speed
     cands = [spread_candidates(a.points_xyz_m, (a.user.x_m, a.user.y_m), 2) for a in pb.areas]
     w = np.array([a.user.w for a in pb.areas]) ** pb.iw
     best = math.inf
@@ -54,7 +59,7 @@ def test_exact_equals_brute_force_over_orders_and_candidates():
             t, pos, total = climb, above, 0.0
             for u in perm:
                 p = cands[u][pick[u]]
-                t += np.linalg.norm(p - pos) / pb.speed_mps
+                t += np.linalg.norm(p - pos) / speed
                 total += w[u] * t
                 pos = p
             best = min(best, total)
@@ -70,9 +75,9 @@ def test_spread_candidates_starts_above_the_user_and_spreads():
 
 
 def test_exact_beyond_its_size_is_a_result_not_an_exception():
-    pb, cfg = make(seed=3, n_users=20)
+    pb, cfg = make(3, n_users=20)
     assert len(pb.areas) > 18
-    res = solve(pb, 'exact', 5.0, 0, None, cfg.planner)
+    res = solve(pb, settings(cfg, 'exact', time_limit_s=5.0))
     assert res.status == 'too_large' and not res.success and res.tour is None
     assert '18' in res.message
 
@@ -86,33 +91,36 @@ def test_exact_through_plan_mission_passes_the_plan_checker():
 
 
 def test_bad_arguments_are_named():
-    pb, cfg = make(n_users=3)
-    with pytest.raises(InvalidInputError, match='unknown method'):
-        solve(pb, 'tabu', 1.0)
+    pb, cfg = make(5, n_users=3)
+    with pytest.raises(InvalidInputError, match='method must be one of'):
+        settings(cfg, 'tabu')
     with pytest.raises(InvalidInputError, match='time_limit_s'):
-        solve(pb, 'default', 0.0)
+        settings(cfg, 'default', time_limit_s=0.0)
     with pytest.raises(InvalidInputError, match='seed'):
-        solve(pb, 'default', 1.0, -1)
+        settings(cfg, 'default', seed=-1)
     with pytest.raises(InvalidInputError, match='speed_mps'):
-        dataclasses.replace(pb, speed_mps=0.0)
+        with_areas(pb, speed_mps=0.0)
     with pytest.raises(InvalidInputError, match='station height'):
-        dataclasses.replace(pb, altitude_m=pb.station_m[2])
+        with_areas(pb, altitude_m=pb.vehicle.station_m[2])
+    with pytest.raises(InvalidInputError, match='iw'):
+        dataclasses.replace(pb, iw=-1.0)
+    with pytest.raises(InvalidInputError, match='warm_start'):
+        dataclasses.replace(pb, warm_start=[None])
 
 
 @pytest.mark.parametrize('method', ['default', 'alg6', 'alg5', 'ga'])
 def test_stop_request_ends_the_run_with_the_best_tour_so_far(method):
-    pb, cfg = make(iterations=10**7, **{'ga.generations': 10**6})
+    pb, cfg = make(5, n_users=6, iterations=10**7, **{'ga.generations': 10**6})
     seen = []
 
     def stop():
         return len(seen) >= 3
 
-    res = solve(pb, method, 600.0, 1, lambda *p: seen.append(p), cfg.planner, stop)
+    res = solve(pb, settings(cfg, method, 1), seen.append, stop)
     assert res.status == 'cancelled' and res.success
     assert res.elapsed_s < 600.0 and len(seen) < 50
-    check_tour(res.tour, list(pb.areas), np.array(pb.station_m), pb.altitude_m, pb.speed_mps,
-               pb.iw, pb.los.cuboids)
-    best = [p[1] for p in seen if math.isfinite(p[1])]
+    check(res.tour, pb)
+    best = [p.best_objective_s for p in seen if math.isfinite(p.best_objective_s)]
     assert res.tour.objective <= best[-1] + 1e-9
 
 

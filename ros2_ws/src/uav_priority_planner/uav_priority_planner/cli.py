@@ -227,11 +227,11 @@ def _cmd_export(ns) -> int:
 
 def _cmd_upload(ns) -> int:
     from .core.mission import mission_items_from_plan
-    from .mavlink.upload import upload_mission, UploadParams
+    from .mavlink.upload import upload_mission, UploadConfig
     plan = _read_plan(ns.plan)
     items = mission_items_from_plan(plan, ns.acceptance_radius_m, profile=ns.profile)
     # ArduPilot replaces item 0 (home) with its own home position: not compared.
-    params = UploadParams(ignore_home=ns.profile == 'ardupilot',
+    params = UploadConfig(ignore_home=ns.profile == 'ardupilot',
                           signing_key=ns.signing_key or '')
     result = upload_mission(ns.url, items, timeout_s=ns.timeout_s, params=params)
     if not result.success:

@@ -56,9 +56,12 @@ from .core.geometry.los import LosIndex  # noqa: E402
 from .core.link import d_max_m  # noqa: E402
 from .core.maps import default_map_path, load_map  # noqa: E402
 from .core.obstacles import CuboidSet, ObstacleMap  # noqa: E402
-from .core.optimize.solve import Problem, solve, SolveResult  # noqa: E402
+from .core.optimize.anytime import Progress  # noqa: E402
+from .core.optimize.problem import Problem, Vehicle  # noqa: E402
+from .core.optimize.solve import solve  # noqa: E402
+from .core.optimize.tour import SolveResult  # noqa: E402
 from .core.plan import Plan  # noqa: E402
-from .core.planning import plan_mission, resolve_altitude, resolve_station  # noqa: E402
+from .core.planning import plan_mission, resolve_altitude, vehicle_of  # noqa: E402
 from .core.regions import service_region, ServiceRegion  # noqa: E402
 from .core.scenario import random_users, roof_station_xy  # noqa: E402
 from .core.service_area import service_area_grid  # noqa: E402
@@ -178,8 +181,7 @@ class Instance:
     los: LosIndex
     users: tuple
     areas: tuple
-    station_m: np.ndarray
-    altitude_m: float
+    vehicle: Vehicle
     config: Config
     seed: int
 
@@ -188,11 +190,19 @@ class Instance:
         """Return the users' non-empty service areas."""
         return [a for a in self.areas if not a.empty]
 
+    @property
+    def station_m(self) -> np.ndarray:
+        """Return the station (3,) [m]."""
+        return np.asarray(self.vehicle.station_m)
+
+    @property
+    def altitude_m(self) -> float:
+        """Return the flight altitude [m]."""
+        return self.vehicle.altitude_m
+
     def problem(self, iw: float) -> Problem:
         """Return the optimization problem over the servable users with exponent ``iw``."""
-        uav = self.config.uav
-        return Problem(self.servable, self.station_m, self.altitude_m, uav.speed_mps,
-                       uav.t_max_s, iw, self.los)
+        return Problem(self.servable, self.vehicle, iw, self.los)
 
 
 def make_instance(obstacle_map: ObstacleMap, config: Config, n_users: int, seed: int,
@@ -208,14 +218,11 @@ def make_instance(obstacle_map: ObstacleMap, config: Config, n_users: int, seed:
     los = los if los is not None else LosIndex(obstacle_map.cuboids)
     users = tuple(users) if users is not None else tuple(
         random_users(obstacle_map, n_users, seed))
-    altitude = resolve_altitude(config, obstacle_map)
-    station = resolve_station(config, obstacle_map)
-    if station[2] >= altitude:
-        raise InvalidInputError(f'station height {station[2]:.1f} m is not below the flight '
-                                f'altitude {altitude:.1f} m')
+    vehicle = vehicle_of(config, obstacle_map)
     spacing = config.service_area.grid_spacing_m
-    areas = tuple(service_area_grid(u, config.link, altitude, spacing, los) for u in users)
-    return Instance(obstacle_map, los, users, areas, station, altitude, config, seed)
+    areas = tuple(service_area_grid(u, config.link, vehicle.altitude_m, spacing, los)
+                  for u in users)
+    return Instance(obstacle_map, los, users, areas, vehicle, config, seed)
 
 
 def run_solver(inst: Instance, method: str, iw: float, seed: int, time_limit_s: float,
@@ -227,12 +234,13 @@ def run_solver(inst: Instance, method: str, iw: float, seed: int, time_limit_s: 
     ``iterations`` sets the Alg. 5/6 iterations, the default's restarts and the GA's
     generations (None: the config's; ``UNBOUNDED_ITERATIONS``: only the time limit stops).
     """
-    settings = inst.config.planner
+    settings = dataclasses.replace(inst.config.planner, method=method, iw=float(iw),
+                                   seed=int(seed), time_limit_s=float(time_limit_s))
     if iterations is not None:
         settings = dataclasses.replace(settings, iterations=int(iterations),
                                        ga=dataclasses.replace(settings.ga,
                                                               generations=int(iterations)))
-    return solve(inst.problem(iw), method, time_limit_s, seed, on_progress, settings)
+    return solve(inst.problem(iw), settings, on_progress)
 
 
 # ----------------------------------------------------------------------------------------
@@ -602,12 +610,12 @@ def city_figure(obstacle_map: ObstacleMap, config: Config, out_path, n_users: in
     users = list(users) if users is not None else random_users(obstacle_map, n_users, seed)
     shown = {'stage': 'service_areas'}
     with progress_bar(len(users), 'city: service_areas') as bar:
-        def on_progress(stage, iteration, total, *_best_elapsed_served):
-            if stage != shown['stage']:
-                shown['stage'] = stage
-                bar.reset(total=total)
-                bar.set_description(f'city: {stage}')
-            bar.update(iteration - bar.n)
+        def on_progress(record: Progress) -> None:
+            if record.stage != shown['stage']:
+                shown['stage'] = record.stage
+                bar.reset(total=record.iterations_total)
+                bar.set_description(f'city: {record.stage}')
+            bar.update(record.iteration - bar.n)
 
         result = plan_mission(obstacle_map, users, config, on_progress)
     if result.plan is None:
@@ -927,9 +935,10 @@ def convergence_data(obstacle_map: ObstacleMap, config: Config, n_users: int = 1
             for m in methods:
                 trace = []
 
-                def on_progress(elapsed_s, best, _it, _total, trace=trace):
+                def on_progress(record: Progress, trace=trace) -> None:
+                    best = record.best_objective_s
                     if math.isfinite(best) and (not trace or best < trace[-1][1]):
-                        trace.append((elapsed_s, best))
+                        trace.append((record.elapsed_s, best))
 
                 res = run_solver(inst, m, iw, seed, budget_s, UNBOUNDED_ITERATIONS,
                                  on_progress)

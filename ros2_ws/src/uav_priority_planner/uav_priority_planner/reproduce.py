@@ -169,11 +169,9 @@ def measure_en_route(obstacle_map, config: Config, settings: Settings) -> tuple:
             params = _with_planner(inst.config, iterations=settings.default_restarts,
                                    seed=seed, time_limit_s=settings.run_limit_s,
                                    iw=2.0).planner
-            uav = inst.config.uav
-            args = (inst.servable, inst.station_m, inst.altitude_m, uav.speed_mps,
-                    uav.t_max_s, 2.0, los, params)
-            on = solve_default(*args, en_route=True)
-            off = solve_default(*args, en_route=False)
+            problem = inst.problem(2.0)
+            on = solve_default(problem, dataclasses.replace(params, en_route=True))
+            off = solve_default(problem, dataclasses.replace(params, en_route=False))
             runs.append(EnRouteRun(seed, n_en, n_stop, result.plan.mission_time_s, added,
                                    offset_m, timing_s, result.plan.feasible,
                                    on.tour.mission_time_s,
@@ -488,7 +486,7 @@ def en_route_section(res: Results) -> tuple:
              '"added": the mission time minus the flight time of that path. The default '
              f'solver ({s.default_restarts} restarts) runs twice on each instance with the '
              'same seed, with and without its final en-route step '
-             '(`solve_default(..., en_route=...)`).', '',
+             '(`planner.en_route` true and false).', '',
              '| map | seed | Alg. 6: users at stops / en route | Alg. 6: trajectory time | '
              'off path | timing | added | default: users en route | default: trajectory '
              'time with / without en route | default: objective with / without |',

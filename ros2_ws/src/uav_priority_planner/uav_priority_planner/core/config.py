@@ -10,9 +10,8 @@ from typing import Optional
 
 import yaml
 
-from .errors import ConfigError
-from .link import LinkBudget
-from .optimize.ga import GAParams
+from .constants import BOLTZMANN_J_PER_K
+from .errors import ConfigError, InvalidInputError
 from .settings import check_fields, flatten, from_mapping, param, unflatten
 
 #: Names of the optimization methods the planner knows.
@@ -22,7 +21,7 @@ ORDER_SOLVERS = ('dp', 'milp_flow', 'milp_bigm')
 
 
 @dataclass(frozen=True)
-class MapOptions:
+class BuildingsConfig:
     """How map files become obstacles."""
 
     level_height_m: float = param(3.0, 'height of one building:levels storey [m]', 0.0, 20.0, True)
@@ -115,7 +114,73 @@ class ServiceAreaConfig:
 
 
 @dataclass(frozen=True)
-class PlannerSettings:
+class LinkConfig:
+    """
+    Parameters of the UAV-user THz link.
+
+    Defaults: the paper's Section V, and a 1 MHz alert channel.
+
+    The paper gives the carrier, the array gains and the transmit power but not the noise;
+    bandwidth and noise figure are ours, chosen so that at the paper's 260 m altitude every
+    priority has a non-empty service disk.
+    """
+
+    carrier_frequency_hz: float = param(140e9, 'carrier frequency [Hz]', 0.0, None, True)
+    tx_power_w: float = param(0.01, 'transmit power [W]', 0.0, None, True)
+    uav_antenna_gain_dbi: float = param(15.03, 'UAV 10x10 array gain [dBi]', -50.0, 80.0)
+    user_antenna_gain_dbi: float = param(7.03, 'user 5x5 array gain [dBi]', -50.0, 80.0)
+    bandwidth_hz: float = param(1e6, 'receiver noise bandwidth [Hz]', 0.0, None, True)
+    noise_figure_db: float = param(10.0, 'receiver noise figure [dB]', 0.0, 50.0)
+    noise_temperature_k: float = param(290.0, 'receiver noise temperature [K]', 0.0, None, True)
+    absorption_db_per_km: float = param(
+        0.9, 'molecular absorption at the carrier [dB/km] (ITU-R P.676 water vapour at '
+        '140 GHz and 7.5 g/m3)', 0.0, 1000.0)
+    ber_lowest_priority: float = param(1e-3, 'required BER as w -> 0', 0.0, 0.5, True)
+    ber_highest_priority: float = param(1e-6, 'required BER at w = 1', 0.0, 0.5, True)
+
+    def __post_init__(self) -> None:
+        check_fields(self)
+        if self.ber_highest_priority > self.ber_lowest_priority:
+            raise InvalidInputError(
+                'ber_highest_priority must be <= ber_lowest_priority (higher priority, lower BER)')
+
+    def noise_power_w(self) -> float:
+        """Return the receiver noise power k T B F [W]."""
+        return (BOLTZMANN_J_PER_K * self.noise_temperature_k * self.bandwidth_hz
+                * 10.0 ** (self.noise_figure_db / 10.0))
+
+
+@dataclass(frozen=True)
+class GAConfig:
+    """Algorithm 4's parameters."""
+
+    population: int = param(100, 'population size P [-]', 2, 100_000)
+    generations: int = param(300, 'number of generations G [-]', 1, 10_000_000)
+    crossover_rate: float = param(0.9, 'crossover probability p_c [-]', 0.0, 1.0)
+    mutation_rate: float = param(
+        0.1, 'mutation probability p_m, per chromosome for the order and per point gene [-]',
+        0.0, 1.0)
+    elite: int = param(2, 'best individuals copied unchanged to the next generation [-]', 0,
+                       100_000)
+    tournament: int = param(3, 'tournament size of the parent selection [-]', 1, 100_000)
+    lambda_: float = param(
+        0.1, 'fitness factor lambda of the energy slack T_max - t_end (it also rewards short '
+        'tours: keep it small next to the sum of w^I_w) [-]', 0.0, 1e12)
+    mu: float = param(1e4, 'fitness reward mu per service point inside its area [s]', 0.0,
+                      1e15)
+
+    def __post_init__(self) -> None:
+        check_fields(self)
+        if self.elite >= self.population:
+            raise ConfigError(f'elite must be < population ({self.population}), '
+                              f'got {self.elite}')
+        if self.tournament > self.population:
+            raise ConfigError(f'tournament must be <= population ({self.population}), '
+                              f'got {self.tournament}')
+
+
+@dataclass(frozen=True)
+class PlannerConfig:
     """The optimizer."""
 
     method: str = param('default', 'optimization method', choices=METHODS)
@@ -126,11 +191,14 @@ class PlannerSettings:
         '(flow or big-M form, scipy HiGHS)', choices=ORDER_SOLVERS)
     time_limit_s: float = param(60.0, 'bound on the optimization [s]', 0.0, 86400.0, True)
     seed: int = param(0, 'random seed [-]', 0, 2**63 - 1)
+    en_route: bool = param(
+        True, "method 'default': after the search, serve users on the way where that lowers "
+        'the objective (false: every user at a stop)')
     en_route_spacing_m: float = param(
         2.0, 'sampling step along the path when looking for en-route service [m]', 0.01, 100.0)
     exact_candidates: int = param(
         3, "service points per user among which method 'exact' finds the optimum [-]", 1, 64)
-    ga: GAParams = field(default_factory=GAParams)
+    ga: GAConfig = field(default_factory=GAConfig)
 
     def __post_init__(self) -> None:
         check_fields(self)
@@ -141,12 +209,12 @@ class Config:
     """Every parameter of the problem."""
 
     origin: OriginConfig = field(default_factory=OriginConfig)
-    buildings: MapOptions = field(default_factory=MapOptions)
+    buildings: BuildingsConfig = field(default_factory=BuildingsConfig)
     uav: UavConfig = field(default_factory=UavConfig)
     station: StationConfig = field(default_factory=StationConfig)
-    link: LinkBudget = field(default_factory=LinkBudget)
+    link: LinkConfig = field(default_factory=LinkConfig)
     service_area: ServiceAreaConfig = field(default_factory=ServiceAreaConfig)
-    planner: PlannerSettings = field(default_factory=PlannerSettings)
+    planner: PlannerConfig = field(default_factory=PlannerConfig)
 
 
 def load_config(path=None, overrides: Optional[dict] = None) -> Config:

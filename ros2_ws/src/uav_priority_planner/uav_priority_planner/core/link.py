@@ -10,52 +10,14 @@ interpolates log-linearly from ``ber_lowest_priority`` (w -> 0) to ``ber_highest
 in closed form with the Lambert W function.
 """
 
-from dataclasses import dataclass
 import math
 
 import numpy as np
 from scipy.special import erfc, lambertw, ndtri
 
-from .constants import BOLTZMANN_J_PER_K, SPEED_OF_LIGHT_MPS
+from .config import LinkConfig
+from .constants import SPEED_OF_LIGHT_MPS
 from .errors import InvalidInputError
-from .settings import check_fields, param
-
-
-@dataclass(frozen=True)
-class LinkBudget:
-    """
-    Parameters of the UAV-user THz link.
-
-    Defaults: the paper's Section V, and a 1 MHz alert channel.
-
-    The paper gives the carrier, the array gains and the transmit power but not the noise;
-    bandwidth and noise figure are ours, chosen so that at the paper's 260 m altitude every
-    priority has a non-empty service disk.
-    """
-
-    carrier_frequency_hz: float = param(140e9, 'carrier frequency [Hz]', 0.0, None, True)
-    tx_power_w: float = param(0.01, 'transmit power [W]', 0.0, None, True)
-    uav_antenna_gain_dbi: float = param(15.03, 'UAV 10x10 array gain [dBi]', -50.0, 80.0)
-    user_antenna_gain_dbi: float = param(7.03, 'user 5x5 array gain [dBi]', -50.0, 80.0)
-    bandwidth_hz: float = param(1e6, 'receiver noise bandwidth [Hz]', 0.0, None, True)
-    noise_figure_db: float = param(10.0, 'receiver noise figure [dB]', 0.0, 50.0)
-    noise_temperature_k: float = param(290.0, 'receiver noise temperature [K]', 0.0, None, True)
-    absorption_db_per_km: float = param(
-        0.9, 'molecular absorption at the carrier [dB/km] (ITU-R P.676 water vapour at '
-        '140 GHz and 7.5 g/m3)', 0.0, 1000.0)
-    ber_lowest_priority: float = param(1e-3, 'required BER as w -> 0', 0.0, 0.5, True)
-    ber_highest_priority: float = param(1e-6, 'required BER at w = 1', 0.0, 0.5, True)
-
-    def __post_init__(self) -> None:
-        check_fields(self)
-        if self.ber_highest_priority > self.ber_lowest_priority:
-            raise InvalidInputError(
-                'ber_highest_priority must be <= ber_lowest_priority (higher priority, lower BER)')
-
-    def noise_power_w(self) -> float:
-        """Return the receiver noise power k T B F [W]."""
-        return (BOLTZMANN_J_PER_K * self.noise_temperature_k * self.bandwidth_hz
-                * 10.0 ** (self.noise_figure_db / 10.0))
 
 
 def _check_w(w) -> np.ndarray:
@@ -65,7 +27,7 @@ def _check_w(w) -> np.ndarray:
     return arr
 
 
-def required_ber(w, link: LinkBudget):
+def required_ber(w, link: LinkConfig):
     """
     Return the BER that a user of priority ``w`` requires.
 
@@ -86,7 +48,7 @@ def required_ber(w, link: LinkBudget):
                   + arr * math.log(link.ber_highest_priority))
 
 
-def snr_at_distance(d_m, link: LinkBudget):
+def snr_at_distance(d_m, link: LinkConfig):
     """
     Return the linear SNR at UAV-user distance ``d_m`` [m] (> 0).
 
@@ -107,12 +69,12 @@ def snr_at_distance(d_m, link: LinkBudget):
     return link.tx_power_w * 10.0 ** (gain_db / 10.0) / (fspl * absorption * link.noise_power_w())
 
 
-def ber_at_distance(d_m, link: LinkBudget):
+def ber_at_distance(d_m, link: LinkConfig):
     """Return BER = Q(sqrt(2 SNR(d))) at distance ``d_m`` [m]."""
     return 0.5 * erfc(np.sqrt(snr_at_distance(d_m, link)))
 
 
-def d_max_m(w, link: LinkBudget):
+def d_max_m(w, link: LinkConfig):
     """
     Return the largest UAV-user distance at which a user of priority ``w`` still meets its BER.
 

@@ -144,7 +144,7 @@ class CuboidSet:
             Buildings in the map frame.
         tolerance
             Extra footprint area accepted per building before it is split further, as a
-            fraction of its footprint area [-] (MapOptions.cover_tolerance).
+            fraction of its footprint area [-] (BuildingsConfig.cover_tolerance).
         max_per_building
             Most cuboids per building (1: its minimum rotated rectangle).
 

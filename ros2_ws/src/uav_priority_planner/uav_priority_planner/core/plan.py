@@ -13,9 +13,9 @@ from typing import Optional
 
 import numpy as np
 
+from .config import LinkConfig
 from .errors import InvalidInputError
 from .frames import GeodeticOrigin
-from .link import LinkBudget
 from .settings import to_mapping
 
 #: Version of the plan file format.
@@ -116,7 +116,7 @@ class Plan:
     t_max_s: float
     iw: float
     station_m: tuple
-    link: LinkBudget
+    link: LinkConfig
     waypoints: tuple
     users: tuple
     objective: float
@@ -176,7 +176,7 @@ class Plan:
                 t_max_s=float(data['t_max_s']),
                 iw=float(data['iw']),
                 station_m=(float(station['x_m']), float(station['y_m']), float(station['z_m'])),
-                link=LinkBudget(**data['link']),
+                link=LinkConfig(**data['link']),
                 waypoints=tuple(_waypoint_from_json(i, w)
                                 for i, w in enumerate(data['waypoints'])),
                 users=tuple(_user_from_json(u) for u in data['users']),

@@ -9,17 +9,18 @@ import dataclasses
 from dataclasses import dataclass
 import math
 import time
-from typing import Callable, Optional, Sequence
+from typing import Optional, Sequence
 
 import numpy as np
 import shapely
 
 from .config import Config
-from .errors import InvalidInputError
 from .frames import geodetic_to_enu
 from .geometry.los import LosIndex
 from .obstacles import ObstacleMap
-from .optimize.solve import Problem, solve
+from .optimize.anytime import Progress, ProgressCallback, StopRequest
+from .optimize.problem import Problem, Vehicle
+from .optimize.solve import solve
 from .plan import Plan, PlannedUser, Waypoint
 from .service_area import service_area_grid
 from .users import GroundUser
@@ -76,18 +77,23 @@ def roof_height_m(obstacle_map: ObstacleMap, x_m: float, y_m: float) -> float:
     return float(cub.top_m[inside].max()) if inside.any() else 0.0
 
 
-def check_users(users: Sequence[GroundUser]) -> None:
-    """Raise InvalidInputError if two users share an id."""
-    seen = set()
-    for u in users:
-        if u.user_id in seen:
-            raise InvalidInputError(f'duplicate user id {u.user_id!r}')
-        seen.add(u.user_id)
+def vehicle_of(config: Config, obstacle_map: ObstacleMap) -> Vehicle:
+    """
+    Return the vehicle of ``config`` over ``obstacle_map``: station, altitude, speed, T_max.
+
+    Raises
+    ------
+    InvalidInputError
+        If the station is not below the flight altitude.
+
+    """
+    uav = config.uav
+    return Vehicle(tuple(resolve_station(config, obstacle_map)),
+                   resolve_altitude(config, obstacle_map), uav.speed_mps, uav.t_max_s)
 
 
 def plan_mission(obstacle_map: ObstacleMap, users: Sequence[GroundUser], config: Config,
-                 on_progress: Optional[Callable] = None,
-                 stop_requested: Optional[Callable] = None,
+                 progress: ProgressCallback = None, stop: StopRequest = None,
                  warm_start: Optional[Plan] = None) -> PlanResult:
     """
     Compute every user's service area (Alg. 3) and plan the tour (``planner.method``).
@@ -97,14 +103,15 @@ def plan_mission(obstacle_map: ObstacleMap, users: Sequence[GroundUser], config:
     obstacle_map
         Obstacles and origin.
     users
-        Users in the map frame.
+        Users in the map frame, with unique ids (checked where users enter: users files,
+        the registry, the planner node's ``users`` input).
     config
         Every parameter of the problem.
-    on_progress
-        Called as on_progress(stage, iteration, total, best_objective, elapsed_s,
-        users_served), stage 'service_areas' then 'optimizing'; ``users_served`` is how many
-        users the best tour so far serves (0 before it exists).
-    stop_requested
+    progress
+        Called with an :class:`optimize.anytime.Progress`: stage 'service_areas' (one
+        iteration per user) then 'optimizing'; its ``elapsed_s`` counts from the start of
+        this call.
+    stop
         Polled while optimizing; when it returns True the best plan so far is returned with
         status 'cancelled' (no plan if none was found yet).
     warm_start
@@ -121,37 +128,29 @@ def plan_mission(obstacle_map: ObstacleMap, users: Sequence[GroundUser], config:
     Raises
     ------
     InvalidInputError
-        On duplicate user ids or a station at or above the flight altitude.
+        If the station is not below the flight altitude.
 
     """
     t0 = time.monotonic()
-    check_users(users)
     if not users:
         return PlanResult('no_users', False, 'no users to serve', None)
-    altitude = resolve_altitude(config, obstacle_map)
-    station = resolve_station(config, obstacle_map)
-    if station[2] >= altitude:
-        raise InvalidInputError(f'station height {station[2]:.1f} m is not below the flight '
-                                f'altitude {altitude:.1f} m')
+    vehicle = vehicle_of(config, obstacle_map)
     los = LosIndex(obstacle_map.cuboids)
     areas = []
     for i, user in enumerate(users):
-        areas.append(service_area_grid(user, config.link, altitude,
+        areas.append(service_area_grid(user, config.link, vehicle.altitude_m,
                                        config.service_area.grid_spacing_m, los))
-        if on_progress is not None:
-            on_progress('service_areas', i + 1, len(users), math.nan, time.monotonic() - t0,
-                        0)
+        if progress is not None:
+            progress(Progress('service_areas', i + 1, len(users), math.nan,
+                              time.monotonic() - t0, 0))
     servable = [a for a in areas if not a.empty]
     if not servable:
         return PlanResult('no_service_area', False, 'no user has a service area', None,
                           tuple(areas))
 
-    serving = [0]
-
-    def progress(it, total, best, _elapsed):
-        if on_progress is not None:
-            on_progress('optimizing', it, total, best, time.monotonic() - t0,
-                        serving[0] if math.isfinite(best) else 0)
+    def optimizing(record: Progress) -> None:
+        if progress is not None:
+            progress(dataclasses.replace(record, elapsed_s=time.monotonic() - t0))
 
     # Energy: if no tour serves everyone within T_max, drop the lowest priority (ties by id)
     # and plan again, until the rest fits; the dropped users are reported with reason
@@ -160,11 +159,12 @@ def plan_mission(obstacle_map: ObstacleMap, users: Sequence[GroundUser], config:
     dropped = []
     first = None
     while True:
-        serving[0] = len(servable)
-        result = _optimize(servable, station, altitude, los, config, progress,
-                           max(deadline - time.monotonic(), 1e-3), stop_requested,
-                           _warm_points(warm_start, servable))
-        first = first or (result, servable)
+        problem = Problem(servable, vehicle, config.planner.iw, los,
+                          _warm_points(warm_start, servable))
+        settings = dataclasses.replace(config.planner,
+                                       time_limit_s=max(deadline - time.monotonic(), 1e-3))
+        result = solve(problem, settings, optimizing, stop)
+        first = first or (result, problem)
         fits = result.tour is not None and result.feasible
         if (fits or result.status in ('too_large', 'cancelled') or len(servable) == 1
                 or time.monotonic() >= deadline):
@@ -175,15 +175,14 @@ def plan_mission(obstacle_map: ObstacleMap, users: Sequence[GroundUser], config:
     if not fits:
         # Not even the highest priority fits (or time ran out): report the first attempt,
         # over every servable user, as infeasible.
-        (result, servable), dropped = first, []
-    cancelled = result.status == 'cancelled' or (stop_requested is not None
-                                                 and stop_requested())
+        (result, problem), dropped = first, []
+    cancelled = result.status == 'cancelled' or (stop is not None and stop())
     if result.tour is None:
         status = ('cancelled' if cancelled else
                   'too_large' if result.status == 'too_large' else 'no_solution')
         return PlanResult(status, False, result.message, None, tuple(areas))
-    plan = _build_plan(obstacle_map, areas, servable, result, station, altitude, config,
-                       {id(a) for a in dropped})
+    plan = build_plan(obstacle_map, areas, problem, result, config,
+                      frozenset(id(a) for a in dropped))
     unserved = [u for u in plan.users if not u.served]
     status = result.status if plan.feasible else ('energy_limited' if dropped and fits
                                                   else 'infeasible')
@@ -198,23 +197,12 @@ def plan_mission(obstacle_map: ObstacleMap, users: Sequence[GroundUser], config:
     return PlanResult(status, True, message, plan, tuple(areas))
 
 
-def _warm_points(plan: Optional[Plan], servable) -> Optional[list]:
-    """Return the previous plan's service point of each servable user, or None each."""
+def _warm_points(plan: Optional[Plan], servable) -> tuple:
+    """Return the previous plan's service point of each servable user (None each), or ()."""
     if plan is None:
-        return None
+        return ()
     known = {u.user_id: u.service_xyz_m for u in plan.users if u.served}
-    return [known.get(a.user.user_id) for a in servable]
-
-
-def _optimize(servable, station, altitude, los, config, progress, time_limit_s: float,
-              stop_requested=None, initial_points=None):
-    """Run the configured optimizer over the servable users' areas."""
-    planner = config.planner
-    problem = Problem(servable, station, altitude, config.uav.speed_mps, config.uav.t_max_s,
-                      planner.iw, los)
-    return solve(problem, planner.method, time_limit_s, planner.seed,
-                 lambda elapsed, best, it, total: progress(it, total, best, elapsed), planner,
-                 stop_requested, initial_points)
+    return tuple(known.get(a.user.user_id) for a in servable)
 
 
 def _with_stats(plan: Plan, result, total_s: float) -> Plan:
@@ -224,11 +212,35 @@ def _with_stats(plan: Plan, result, total_s: float) -> Plan:
     return dataclasses.replace(plan, stats=stats)
 
 
-def _build_plan(obstacle_map, areas, servable, result, station, altitude, config,
-                dropped: frozenset = frozenset()) -> Plan:
+def build_plan(obstacle_map: ObstacleMap, areas, problem: Problem, result, config: Config,
+               dropped: frozenset = frozenset()) -> Plan:
+    """
+    Return the plan of an optimizer's result (its tour is set).
+
+    Parameters
+    ----------
+    obstacle_map
+        The map (its origin goes into the plan).
+    areas
+        Every user's service area, empty ones included (users without one are reported
+        unserved with their reason).
+    problem
+        The problem the optimizer solved (its areas are the servable users planned for).
+    result
+        The optimizer's :class:`optimize.tour.SolveResult`.
+    config
+        The config planned with (method, seed, I_w, link).
+    dropped
+        ``id()`` of the areas left out for energy (reported with that reason).
+
+    """
     tour = result.tour
-    speed = config.uav.speed_mps
-    climb_s = (altitude - station[2]) / speed
+    vehicle = problem.vehicle
+    station = vehicle.station_m
+    altitude = vehicle.altitude_m
+    climb_s = vehicle.climb_s
+    speed = vehicle.speed_mps
+    servable = problem.areas
     index_of = {id(a): i for i, a in enumerate(servable)}
     # Every service event as a waypoint: stops, and en-route points (on a leg, so they do
     # not change the path), merged by time and position. A waypoint's dwell is the sum of
@@ -265,7 +277,7 @@ def _build_plan(obstacle_map, areas, servable, result, station, altitude, config
         else:
             reason = a.reason or 'not reached'
             if id(a) in dropped:
-                reason = (f'energy: not reachable within t_max {config.uav.t_max_s:.0f} s '
+                reason = (f'energy: not reachable within t_max {vehicle.t_max_s:.0f} s '
                           'after the higher priorities')
             users.append(PlannedUser(u.user_id, u.w, (u.x_m, u.y_m, u.z_m), a.d_max_m, False,
                                      None, None, reason, dwell_s=u.dwell_s))
@@ -273,7 +285,7 @@ def _build_plan(obstacle_map, areas, servable, result, station, altitude, config
     # their reason and do not make the plan infeasible; users dropped for energy do.
     feasible = result.feasible and len(tour.service) == len(servable) and not dropped
     return Plan(origin=obstacle_map.origin, altitude_m=float(altitude), speed_mps=speed,
-                t_max_s=config.uav.t_max_s, iw=config.planner.iw,
+                t_max_s=vehicle.t_max_s, iw=problem.iw,
                 station_m=tuple(map(float, station)), link=config.link,
                 waypoints=tuple(waypoints), users=tuple(users), objective=tour.objective,
                 mission_time_s=tour.mission_time_s, feasible=feasible,

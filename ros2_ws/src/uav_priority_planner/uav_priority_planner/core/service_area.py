@@ -12,9 +12,10 @@ from typing import Optional
 
 import numpy as np
 
+from .config import LinkConfig
 from .errors import InvalidInputError
 from .geometry.los import LosIndex
-from .link import d_max_m, LinkBudget
+from .link import d_max_m
 from .regions import rasterize, service_region, ServiceRegion
 from .users import GroundUser
 
@@ -108,7 +109,7 @@ def horizontal_radius_m(d_max: float, height_above_user_m: float) -> float:
     return math.sqrt(d_max ** 2 - height_above_user_m ** 2)
 
 
-def service_area_grid(user: GroundUser, link: LinkBudget, altitude_m: float, spacing_m: float,
+def service_area_grid(user: GroundUser, link: LinkConfig, altitude_m: float, spacing_m: float,
                       los: LosIndex, method: str = 'region') -> ServiceArea:
     """
     Evaluate a user's service area on a grid at ``altitude_m`` (the paper's Algorithm 3).

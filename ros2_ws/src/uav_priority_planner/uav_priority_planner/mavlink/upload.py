@@ -14,7 +14,7 @@ The ground station side of https://mavlink.io/en/services/mission.html, for miss
   answered by MISSION_CURRENT) and :func:`follow_progress` (MISSION_CURRENT and
   MISSION_ITEM_REACHED as events).
 
-Timeouts and retries are QGroundControl's (:class:`UploadParams`). Where we wait for an answer
+Timeouts and retries are QGroundControl's (:class:`UploadConfig`). Where we wait for an answer
 to a message of ours (MISSION_REQUEST_LIST, MISSION_REQUEST_INT, MISSION_CLEAR_ALL,
 MISSION_SET_CURRENT), we send it again after the timeout, at most ``max_retries`` times.
 During an upload the vehicle drives the transfer and re-requests what it missed, so items are
@@ -69,7 +69,7 @@ _PARAM_FIELDS = ('param1', 'param2', 'param3', 'param4')
 
 
 @dataclass(frozen=True)
-class UploadParams:
+class UploadConfig:
     """
     Timeouts, retries and options of the mission protocol (defaults: QGroundControl's).
 
@@ -105,20 +105,20 @@ class UploadParams:
             value = getattr(self, name)
             if (not isinstance(value, (int, float)) or isinstance(value, bool)
                     or not 0.0 < value <= 3600.0):
-                raise InvalidInputError(f'UploadParams.{name} must be a number in (0, 3600] s, '
+                raise InvalidInputError(f'UploadConfig.{name} must be a number in (0, 3600] s, '
                                         f'got {value!r}')
         if (not isinstance(self.max_retries, int) or isinstance(self.max_retries, bool)
                 or not 0 <= self.max_retries <= 100):
-            raise InvalidInputError('UploadParams.max_retries must be an integer in [0, 100], '
+            raise InvalidInputError('UploadConfig.max_retries must be an integer in [0, 100], '
                                     f'got {self.max_retries!r}')
         for name in ('verify', 'ignore_home'):
             if not isinstance(getattr(self, name), bool):
-                raise InvalidInputError(f'UploadParams.{name} must be True or False, got '
+                raise InvalidInputError(f'UploadConfig.{name} must be True or False, got '
                                         f'{getattr(self, name)!r}')
         key = self.signing_key
         if not isinstance(key, str) or (key and not re.fullmatch(r'[0-9a-fA-F]{64}', key)):
             shown = f'{len(key)} characters' if isinstance(key, str) else repr(key)
-            raise InvalidInputError('UploadParams.signing_key must be empty or 64 hex digits '
+            raise InvalidInputError('UploadConfig.signing_key must be empty or 64 hex digits '
                                     f'(a 32-byte key), got {shown}')
 
     def key_bytes(self) -> Optional[bytes]:
@@ -319,12 +319,12 @@ def _check_positive(name: str, value) -> None:
         raise InvalidInputError(f'{name} must be finite and > 0, got {value!r}')
 
 
-def _params(params: Optional[UploadParams], heartbeat_timeout_s: Optional[float]):
+def _params(params: Optional[UploadConfig], heartbeat_timeout_s: Optional[float]):
     """Return the parameters to use (``heartbeat_timeout_s`` overrides ``params``')."""
     if params is None:
-        params = UploadParams()
-    elif not isinstance(params, UploadParams):
-        raise InvalidInputError(f'params must be an UploadParams, got {params!r}')
+        params = UploadConfig()
+    elif not isinstance(params, UploadConfig):
+        raise InvalidInputError(f'params must be an UploadConfig, got {params!r}')
     if heartbeat_timeout_s is not None:
         _check_positive('heartbeat_timeout_s', heartbeat_timeout_s)
         params = replace(params, heartbeat_timeout_s=float(heartbeat_timeout_s))
@@ -352,7 +352,7 @@ def _never() -> bool:
 class _Link:
     """An open connection to one vehicle: heartbeats, filtered receive, the deadline."""
 
-    def __init__(self, conn, mavlink, url: str, params: UploadParams, deadline: float) -> None:
+    def __init__(self, conn, mavlink, url: str, params: UploadConfig, deadline: float) -> None:
         self.conn = conn
         self.mavlink = mavlink
         self.mav = conn.mav
@@ -442,7 +442,7 @@ class _Link:
         return f'; vehicle said: {self.last_text!r}' if self.last_text else ''
 
 
-def _open(url: str, params: UploadParams, deadline: float,
+def _open(url: str, params: UploadConfig, deadline: float,
           stop_requested: Optional[Callable] = None):
     """Return a _Link to ``url`` with the vehicle found; raise _Failure otherwise."""
     try:
@@ -469,7 +469,7 @@ def _open(url: str, params: UploadParams, deadline: float,
     return link
 
 
-def _run(url: str, params: UploadParams, timeout_s: float, body: Callable, make: Callable,
+def _run(url: str, params: UploadConfig, timeout_s: float, body: Callable, make: Callable,
          stop_requested: Optional[Callable] = None):
     """Open the link, run ``body(link)``; turn failures into ``make(...)`` results."""
     start = time.monotonic()
@@ -493,7 +493,7 @@ def _mission_type_is(mission_type: int) -> Callable:
 
 def upload_mission(url: str, items: Sequence[MissionItem], timeout_s: float = 30.0,
                    heartbeat_timeout_s: Optional[float] = None,
-                   params: Optional[UploadParams] = None,
+                   params: Optional[UploadConfig] = None,
                    on_progress: Optional[Callable] = None,
                    stop_requested: Optional[Callable] = None) -> UploadResult:
     """
@@ -512,7 +512,7 @@ def upload_mission(url: str, items: Sequence[MissionItem], timeout_s: float = 30
         How long to wait for the vehicle's first heartbeat [s], > 0 (default:
         ``params.heartbeat_timeout_s``).
     params
-        Timeouts, retries, verification, signing (default: ``UploadParams()``).
+        Timeouts, retries, verification, signing (default: ``UploadConfig()``).
     on_progress
         Called as on_progress(stage, done, total): ('connecting', 0, n) before the heartbeat
         wait, ('uploading', k, n) after each item sent (k distinct items so far),
@@ -741,7 +741,7 @@ def _item_of(msg) -> MissionItem:
 
 
 def download_mission(url: str, timeout_s: float = 30.0,
-                     params: Optional[UploadParams] = None,
+                     params: Optional[UploadConfig] = None,
                      mission_type: int = 0) -> DownloadResult:
     """
     Download the mission the vehicle at ``url`` holds.
@@ -753,7 +753,7 @@ def download_mission(url: str, timeout_s: float = 30.0,
     timeout_s
         Bound of the whole call [s], > 0.
     params
-        Timeouts, retries, signing (default: ``UploadParams()``).
+        Timeouts, retries, signing (default: ``UploadConfig()``).
     mission_type
         MAV_MISSION_TYPE, 0 (the flight mission) by default.
 
@@ -793,7 +793,7 @@ def _command_result(success: bool, message: str, error: str, start: float,
 
 
 def clear_mission(url: str, timeout_s: float = 15.0,
-                  params: Optional[UploadParams] = None) -> UploadResult:
+                  params: Optional[UploadConfig] = None) -> UploadResult:
     """
     Clear the vehicle's mission (MISSION_CLEAR_ALL, mission_type 0, answered by MISSION_ACK).
 
@@ -804,7 +804,7 @@ def clear_mission(url: str, timeout_s: float = 15.0,
     timeout_s
         Bound of the whole call [s], > 0.
     params
-        Timeouts, retries, signing (default: ``UploadParams()``).
+        Timeouts, retries, signing (default: ``UploadConfig()``).
 
     Returns
     -------
@@ -832,7 +832,7 @@ def clear_mission(url: str, timeout_s: float = 15.0,
 
 
 def set_current_item(url: str, seq: int, timeout_s: float = 15.0,
-                     params: Optional[UploadParams] = None) -> UploadResult:
+                     params: Optional[UploadConfig] = None) -> UploadResult:
     """
     Make item ``seq`` the vehicle's current item (MISSION_SET_CURRENT -> MISSION_CURRENT).
 
@@ -845,7 +845,7 @@ def set_current_item(url: str, seq: int, timeout_s: float = 15.0,
     timeout_s
         Bound of the whole call [s], > 0.
     params
-        Timeouts, retries, signing (default: ``UploadParams()``).
+        Timeouts, retries, signing (default: ``UploadConfig()``).
 
     Returns
     -------
@@ -875,7 +875,7 @@ def set_current_item(url: str, seq: int, timeout_s: float = 15.0,
 
 
 def follow_progress(url: str, timeout_s: float, total: Optional[int] = None,
-                    params: Optional[UploadParams] = None,
+                    params: Optional[UploadConfig] = None,
                     stop_requested: Optional[Callable] = None) -> Iterator[ProgressEvent]:
     """
     Yield the vehicle's mission progress as events, for at most ``timeout_s``.
@@ -895,7 +895,7 @@ def follow_progress(url: str, timeout_s: float, total: Optional[int] = None,
     total
         Number of items of the mission, >= 1; None: follow until the timeout.
     params
-        Heartbeat timeout and signing (default: ``UploadParams()``).
+        Heartbeat timeout and signing (default: ``UploadConfig()``).
     stop_requested
         Polled while waiting; when it returns True the 'end' event comes with error
         'cancelled'.

@@ -8,14 +8,16 @@ from geometry_msgs.msg import Point, Pose, PoseStamped, Quaternion, Vector3
 from nav_msgs.msg import Path
 import numpy as np
 from std_msgs.msg import Header
+from uav_planner_msgs.action import PlanMission
 from uav_planner_msgs.msg import (Cuboid, GroundUser as GroundUserMsg, GroundUserArray,
                                   LinkBudget as LinkBudgetMsg, ObstacleMap as ObstacleMapMsg,
                                   Plan as PlanMsg, PlannedUser as PlannedUserMsg, PlanWaypoint)
 
+from ..core.config import LinkConfig
 from ..core.errors import InvalidInputError
 from ..core.frames import GeodeticOrigin
-from ..core.link import LinkBudget
 from ..core.obstacles import CuboidSet, ObstacleMap
+from ..core.optimize.anytime import Progress
 from ..core.plan import Plan, PlannedUser, Waypoint
 from ..core.registry_store import short_id, StoredUser, UserReport
 from ..core.settings import to_mapping
@@ -169,7 +171,7 @@ def msg_to_plan(msg: PlanMsg) -> Plan:
         If a dwell time is not finite or negative (the message names the waypoint or user).
 
     """
-    link = LinkBudget(**{k: getattr(msg.link, k) for k in to_mapping(LinkBudget())})
+    link = LinkConfig(**{k: getattr(msg.link, k) for k in to_mapping(LinkConfig())})
     users = []
     for u in msg.users:
         sp = u.service_position
@@ -205,3 +207,13 @@ def plan_to_path(plan: Plan, stamp: Time) -> Path:
         PoseStamped(header=header, pose=Pose(position=Point(x=w.x_m, y=w.y_m, z=w.z_m),
                                              orientation=Quaternion(w=1.0)))
         for w in plan.waypoints])
+
+
+def progress_to_feedback(record: Progress) -> PlanMission.Feedback:
+    """Convert a core progress record to the ``plan_mission`` action's feedback."""
+    best = record.best_objective_s
+    return PlanMission.Feedback(stage=record.stage, iteration=int(record.iteration),
+                                iterations_total=int(record.iterations_total),
+                                best_objective=best if math.isfinite(best) else math.nan,
+                                users_served=int(record.users_served),
+                                elapsed_s=float(record.elapsed_s))

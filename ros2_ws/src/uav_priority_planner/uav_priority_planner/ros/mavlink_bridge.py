@@ -32,7 +32,7 @@ from .node_main import run_node
 from .qos import EVENTS, LATCHED
 from ..core.errors import InvalidInputError
 from ..core.mission import check_profile, mission_items_from_plan
-from ..mavlink.upload import follow_progress, upload_mission, UploadParams
+from ..mavlink.upload import follow_progress, upload_mission, UploadConfig
 
 #: UploadResult.error -> UploadMission error code.
 _ERROR_CODES = {
@@ -116,7 +116,7 @@ class MavlinkBridge(Node):
         if values.get('end', 'land') not in _ENDS:
             raise InvalidInputError(f"end must be one of {_ENDS}, got {values['end']!r}")
         if 'signing_key' in values:
-            UploadParams(signing_key=values['signing_key'])
+            UploadConfig(signing_key=values['signing_key'])
 
     def _on_set(self, params) -> SetParametersResult:
         try:
@@ -184,7 +184,7 @@ class MavlinkBridge(Node):
             return fail(UploadMission.Result.ERROR_INVALID_PLAN, str(err))
         url = goal.url or self.get_parameter('vehicle_url').value
         timeout = goal.timeout_s if goal.timeout_s > 0.0 else self.get_parameter('timeout_s').value
-        params = UploadParams(heartbeat_timeout_s=self.get_parameter('heartbeat_timeout_s').value,
+        params = UploadConfig(heartbeat_timeout_s=self.get_parameter('heartbeat_timeout_s').value,
                               ignore_home=profile == 'ardupilot',
                               signing_key=self.get_parameter('signing_key').value)
         clock = self.get_clock()
@@ -230,7 +230,7 @@ class MavlinkBridge(Node):
         goal_handle.succeed()
         return result
 
-    def _follow(self, url: str, duration_s: float, total: int, params: UploadParams,
+    def _follow(self, url: str, duration_s: float, total: int, params: UploadConfig,
                 stop_requested) -> None:
         """Publish the vehicle's progress on ``mission_progress`` until the mission ends."""
         kinds = {'current': MissionProgress.EVENT_CURRENT,

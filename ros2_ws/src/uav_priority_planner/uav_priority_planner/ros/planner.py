@@ -16,14 +16,16 @@ from uav_planner_msgs.msg import GroundUserArray, ObstacleMap as ObstacleMapMsg,
 from visualization_msgs.msg import MarkerArray
 
 from .busy import Busy
-from .conversions import msg_to_obstacle_map, plan_to_msg, plan_to_path, user_msg_to_core
+from .conversions import (msg_to_obstacle_map, plan_to_msg, plan_to_path, progress_to_feedback,
+                          user_msg_to_core)
 from .diagnostics import Diagnostics
 from .markers import map_markers, plan_markers
 from .node_main import run_node
 from .params import config_from_node, declare_config, validate_on_set
 from .qos import LATCHED
-from ..core.config import Config, load_config, METHODS
+from ..core.config import Config, load_config
 from ..core.errors import InvalidInputError
+from ..core.optimize.anytime import Progress
 from ..core.planning import plan_mission
 
 #: Config sections that are parameters of this node.
@@ -107,11 +109,18 @@ class Planner(Node):
 
     def _on_users(self, msg: GroundUserArray) -> None:
         users = []
+        seen = set()
         for u in msg.users:
             try:
-                users.append(user_msg_to_core(u))
+                user = user_msg_to_core(u)
             except InvalidInputError as err:
                 self.get_logger().error(f'users: ignoring {u.id!r}: {err}')
+                continue
+            if user.user_id in seen:
+                self.get_logger().error(f'users: ignoring a second user with id {u.id!r}')
+                continue
+            seen.add(user.user_id)
+            users.append(user)
         self._users = users
         self._dirty = True
 
@@ -221,25 +230,21 @@ class Planner(Node):
             return fail(PlanMission.Result.ERROR_NO_USERS, 'no users registered')
         try:
             cfg = config_from_node(self, self._names, self._base)
-            method = req.method or cfg.planner.method
-            if method not in METHODS:
-                raise InvalidInputError(f'unknown method {method!r} (known: {METHODS})')
+            # The config checks the method and the limit (an unknown method is named).
             limit = req.time_limit_s if req.time_limit_s > 0.0 else cfg.planner.time_limit_s
             cfg = dataclasses.replace(cfg, planner=dataclasses.replace(
-                cfg.planner, method=method, time_limit_s=limit))
+                cfg.planner, method=req.method or cfg.planner.method, time_limit_s=limit))
         except InvalidInputError as err:
             return fail(PlanMission.Result.ERROR_INVALID_INPUT, str(err))
         last = [0.0]
 
-        def progress(stage, it, total, best, _elapsed, served):
+        def progress(record: Progress) -> None:
             now = time.monotonic()
-            if stage == 'optimizing' and it < total and now - last[0] < FEEDBACK_PERIOD_S:
+            if (record.stage == 'optimizing' and record.iteration < record.iterations_total
+                    and now - last[0] < FEEDBACK_PERIOD_S):
                 return
             last[0] = now
-            goal_handle.publish_feedback(PlanMission.Feedback(
-                stage=stage, iteration=it, iterations_total=total,
-                best_objective=best if math.isfinite(best) else math.nan,
-                users_served=served, elapsed_s=now - t0))
+            goal_handle.publish_feedback(progress_to_feedback(record))
 
         try:
             outcome = plan_mission(obstacle_map, users, cfg, progress,

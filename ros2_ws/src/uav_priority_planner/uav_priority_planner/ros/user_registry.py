@@ -88,7 +88,7 @@ def _double(description: str, lo: float, hi: float) -> ParameterDescriptor:
 
 
 @dataclass(frozen=True)
-class RegistrySettings:
+class RegistryConfig:
     """The registry's parameters other than database_path, validated together."""
 
     box: Bounds
@@ -188,7 +188,7 @@ class UserRegistry(Node):
             'how far a report time (header.stamp) may be ahead of the registry clock [s]; '
             'later reports are rejected', 0.0, MAX_FUTURE_LIMIT_S))
 
-    def _settings(self, changes: dict) -> RegistrySettings:
+    def _settings(self, changes: dict) -> RegistryConfig:
         """Return the settings with ``changes`` applied (raises InvalidInputError if bad)."""
         def value(name):
             return changes[name] if name in changes else self.get_parameter(name).value
@@ -201,9 +201,9 @@ class UserRegistry(Node):
                             ('max_future_s', future, MAX_FUTURE_LIMIT_S)):
             if not (isinstance(v, float) and math.isfinite(v) and 0.0 <= v <= hi):
                 raise InvalidInputError(f'{name} must be a number in [0, {hi:g}], got {v!r}')
-        return RegistrySettings(box, bool(value('bounds.from_map')), margin, future)
+        return RegistryConfig(box, bool(value('bounds.from_map')), margin, future)
 
-    def _bounds(self, settings: RegistrySettings) -> Bounds:
+    def _bounds(self, settings: RegistryConfig) -> Bounds:
         if settings.from_map and self._map_corners is not None:
             return settings.box.around_map(self._map_corners, settings.map_margin_m)
         return settings.box

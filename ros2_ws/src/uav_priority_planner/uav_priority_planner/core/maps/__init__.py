@@ -9,13 +9,13 @@ Map importers: OSM, GeoJSON, CityJSON, meshes and the project's cuboid JSON -> O
 - ``.json``: any of GeoJSON, CityJSON (``"type": "CityJSON"``) or the project's cuboid file
   (``"format": "uav-priority-planner/cuboids"``, :mod:`.cuboid_json`), by content;
 - ``.obj`` / ``.stl`` / ``.ply`` / ``.gltf`` / ``.glb``: a mesh in a metric frame
-  (:mod:`.mesh`, trimesh), placed at MapOptions.mesh_origin_lat_deg/lon_deg or at the map
+  (:mod:`.mesh`, trimesh), placed at BuildingsConfig.mesh_origin_lat_deg/lon_deg or at the map
   origin (a mesh file carries none: without either, an error says so).
 
 Footprints come in lon/lat (meshes: in their metric frame) with their heights (OSM-style tags,
 see :mod:`.tags`, or the 3D geometry); ``load_map`` makes them valid, projects them to the
 local ENU frame (:mod:`..frames`) and covers each building by a few oriented cuboids
-(:mod:`..cover`, MapOptions.cover_tolerance and max_cuboids_per_building). Skipped features
+(:mod:`..cover`, BuildingsConfig.cover_tolerance and max_cuboids_per_building). Skipped features
 are logged (logger ``uav_priority_planner.maps``) and counted in ``ObstacleMap.stats``;
 ``ObstacleMap.cover_stats`` gives the cuboid count and the over-coverage.
 """
@@ -35,7 +35,7 @@ from .geojson import read_geojson, read_json_file
 from .mesh import MESH_TYPES, read_mesh
 from .osm import read_osm
 from .tags import building_heights, LOGGER, SourceFeature
-from ..config import MapOptions
+from ..config import BuildingsConfig
 from ..errors import MapLoadError
 from ..frames import enu_to_geodetic, geodetic_to_enu, GeodeticOrigin
 from ..obstacles import Building, CuboidSet, ImportStats, ObstacleMap
@@ -77,7 +77,7 @@ def default_map_path() -> pathlib.Path:
                        'data/Helsinki.osm.pbf')
 
 
-def load_map(path: os.PathLike, options: MapOptions,
+def load_map(path: os.PathLike, options: BuildingsConfig,
              origin: Optional[GeodeticOrigin] = None) -> ObstacleMap:
     """
     Import the buildings of a map file as cuboid obstacles.
@@ -147,7 +147,8 @@ def load_map(path: os.PathLike, options: MapOptions,
     return _assemble(features, skipped, options, origin, str(path), frame)
 
 
-def _mesh_origin(path, options: MapOptions, origin: Optional[GeodeticOrigin]) -> GeodeticOrigin:
+def _mesh_origin(path, options: BuildingsConfig,
+                 origin: Optional[GeodeticOrigin]) -> GeodeticOrigin:
     """Return the geodetic position of a mesh file's (0, 0, 0)."""
     if options.mesh_origin_lat_deg is not None:
         return GeodeticOrigin(options.mesh_origin_lat_deg, options.mesh_origin_lon_deg, 0.0)
@@ -158,7 +159,7 @@ def _mesh_origin(path, options: MapOptions, origin: Optional[GeodeticOrigin]) ->
                        'the map origin (origin.lat_deg, origin.lon_deg)')
 
 
-def _assemble(features: Sequence[SourceFeature], skipped: Counter, options: MapOptions,
+def _assemble(features: Sequence[SourceFeature], skipped: Counter, options: BuildingsConfig,
               origin: Optional[GeodeticOrigin], source: str,
               frame: Optional[GeodeticOrigin] = None) -> ObstacleMap:
     """

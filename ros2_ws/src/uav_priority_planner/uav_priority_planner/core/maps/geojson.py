@@ -3,7 +3,7 @@ GeoJSON reader: a FeatureCollection of building footprints, lon/lat or in a name
 
 Each Polygon or MultiPolygon feature is a building, with OSM-style properties (``height``,
 ``building:levels``, ``min_height``, ``building:min_level``); a feature tagged
-``building=no`` is not, nor one tagged only ``building:part`` when MapOptions.building_parts
+``building=no`` is not, nor one tagged only ``building:part`` when BuildingsConfig.building_parts
 is off. Coordinates are lon/lat (RFC 7946) unless the file has a ``crs`` member (the 2008
 GeoJSON spec, as GDAL writes it: ``{"type": "name", "properties": {"name":
 "urn:ogc:def:crs:EPSG::3067"}}``, or ``{"type": "EPSG", "properties": {"code": 3067}}``):

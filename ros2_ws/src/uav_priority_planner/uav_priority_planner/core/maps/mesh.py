@@ -2,8 +2,8 @@
 Mesh reader (OBJ, STL, PLY, glTF/glb via trimesh): connected components -> building prisms.
 
 A mesh file is a city model in a metric frame: x east, y north, z up, metres, its (0, 0, 0) at
-a geodetic origin the file does not carry (MapOptions.mesh_origin_lat_deg/lon_deg, else the
-map origin). With MapOptions.mesh_up_axis ``y`` (glTF's convention, Blender's glTF export)
+a geodetic origin the file does not carry (BuildingsConfig.mesh_origin_lat_deg/lon_deg, else the
+map origin). With BuildingsConfig.mesh_up_axis ``y`` (glTF's convention, Blender's glTF export)
 the file's (x, y, z) is east = x, north = -z, up = y.
 
 The mesh's vertices are welded (equal positions merged, whatever their normals or texture

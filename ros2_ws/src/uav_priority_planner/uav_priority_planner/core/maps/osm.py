@@ -3,7 +3,7 @@ OpenStreetMap reader (XML ``.osm`` and ``.osm.pbf``), via pyosmium.
 
 Buildings are closed ways and multipolygon relations tagged ``building`` or
 ``building:part`` (the parts of a Simple 3D Buildings model, each with its own heights;
-MapOptions.building_parts turns them off) with any value but ``no``. A building and its parts
+BuildingsConfig.building_parts turns them off) with any value but ``no``. A building and its parts
 overlap: both are kept, the union of their cuboids is the obstacle. Relations are assembled by
 osmium's area handler (the ``area`` callback); closed ways are read directly from their node
 locations (the ``way`` callback), because osmium's area assembler silently drops a

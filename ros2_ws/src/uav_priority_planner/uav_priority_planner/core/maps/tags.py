@@ -1,7 +1,7 @@
 """
 OSM-style building tags -> heights, shared by every map importer.
 
-A building is a feature tagged ``building`` or (unless MapOptions.building_parts is off)
+A building is a feature tagged ``building`` or (unless BuildingsConfig.building_parts is off)
 ``building:part``, with any value but ``no``. The keys are OpenStreetMap's: ``height`` and
 ``min_height`` (lengths, metres unless a unit says otherwise), ``building:levels`` and
 ``building:min_level`` (storey counts). A building's top is its ``height``, else
@@ -20,7 +20,7 @@ from typing import Mapping, Optional
 
 import shapely
 
-from ..config import MapOptions
+from ..config import BuildingsConfig
 from ..obstacles import MAX_OBSTACLE_HEIGHT_M
 
 LOGGER = logging.getLogger('uav_priority_planner.maps')
@@ -178,7 +178,7 @@ def is_building(tags: Mapping, parts: bool = True) -> bool:
     return False
 
 
-def building_heights(tags: Mapping, options: MapOptions, feature_id: str = '') -> Heights:
+def building_heights(tags: Mapping, options: BuildingsConfig, feature_id: str = '') -> Heights:
     """
     Find a building's base and top from its tags.
 

@@ -20,8 +20,7 @@ until neither improves, then restarts (seeded) from randomly perturbed points wh
 remains. (Restarts that instead pick the best joint order and points among each user's
 point and random valid nodes, by an exact candidate DP, were tried: on the bench's
 instances they reached the same objectives with fewer restarts, so they are not used.) The
-search is
-anytime: every round of (a)-(b) offers its tour, and for N > 14 the weighted greedy tour
+search is anytime: every round of (a)-(b) offers its tour, and for N > 14 the weighted greedy tour
 is offered first. Every refined point is checked once more with the LoS rule (Algorithm 2)
 and replaced by the nearest valid grid node if it fails. Last, users served at a stop are
 tried, lowest weight first, as en-route users (served where the path first enters their
@@ -31,8 +30,20 @@ stop). The best tour that respects T_max is reported (if none does, the best ove
 Dwell times (the UAV hovers at a stop for its user's ``dwell_s``) do not move the best
 points for a fixed order; in the order search they lengthen the leg leaving each user in
 the weighted latency (:mod:`kernels`), and their sum comes off the T_max budget.
+
+Every leg length comes from the problem's travel model (:mod:`travel`) as matrices handed
+to the kernels. The continuous refinement (a) is the closed form of straight legs: with a
+travel model whose legs are not straight (``straight_line`` False) the descent runs over
+the valid grid nodes with that model's legs.
+
+The run is a sequence of module-level steps over one :class:`_Search` state:
+:func:`start_points`, then per restart :func:`alternate` (:func:`order_of` and
+:func:`refine` in turn, every round offered by :func:`offer_round`), and last
+:func:`en_route_pass`.
 """
 
+
+from dataclasses import dataclass
 import math
 import time
 from typing import Callable, Optional
@@ -41,10 +52,11 @@ import numpy as np
 import shapely
 
 from . import kernels
-from .alg6 import _order
-from .tour import build_tour, SolveResult, Tour
-from ..config import PlannerSettings
-from ..geometry.los import LosIndex
+from .alg6 import order_points
+from .anytime import AnytimeBest, Clock, ProgressCallback, StopRequest
+from .problem import Problem
+from .tour import build_tour, result_of, SolveResult, Tour
+from ..config import PlannerConfig
 from ..service_area import valid_service_points
 
 #: Largest number of users ordered by the exact dynamic programme.
@@ -62,6 +74,9 @@ _ILS_KICKS = 30
 
 #: Moves evaluated per call of the compiled local search (the deadline is checked between).
 _LS_CHUNK = 200_000
+
+#: Most rounds of one alternation of ordering and refinement.
+_MAX_ROUNDS = 100
 
 
 def _better_key(a: tuple, b: tuple) -> bool:
@@ -111,30 +126,17 @@ def region_edges(areas: list, margin_m: float = POINT_MARGIN_M) -> Optional[tupl
     return np.ascontiguousarray(edges, dtype=float), np.asarray(starts, dtype=np.int64)
 
 
-def _refine_on_grid(order, pts, nodes, above, w) -> None:
-    """Coordinate descent of each visited user's point over its valid grid nodes."""
-    n = len(order)
-    ws = w[np.asarray(order)]
-    remaining = np.append(ws.sum() - np.concatenate([[0.0], np.cumsum(ws)[:-1]]), 0.0)
-    for _sweep in range(_MAX_SWEEPS):
-        moved = False
-        for k, u in enumerate(order):
-            prev = above if k == 0 else pts[order[k - 1]]
-            nxt = above if k == n - 1 else pts[order[k + 1]]
-            cand = nodes[u]
-            cost = (remaining[k] * np.linalg.norm(cand - prev, axis=1)
-                    + remaining[k + 1] * np.linalg.norm(cand - nxt, axis=1))
-            j = int(np.argmin(cost))
-            now = (remaining[k] * np.linalg.norm(pts[u] - prev)
-                   + remaining[k + 1] * np.linalg.norm(pts[u] - nxt))
-            if cost[j] < now * (1.0 - 1e-12) - 1e-12:
-                pts[u] = cand[j]
-                moved = True
-        if not moved:
-            break
+def legs_m(problem: Problem, pts: np.ndarray) -> tuple:
+    """
+    Return (dist (n, n), d0 (n,)): the legs between points and from above the station [m].
+
+    Both come from the problem's travel model; they are what the kernels take.
+    """
+    travel = problem.travel
+    return travel.matrix_m(pts), travel.leg_m(pts, problem.vehicle.above_m)
 
 
-def _greedy(dist, d0, w) -> np.ndarray:
+def greedy_order(dist, d0, w) -> np.ndarray:
     """Return the order that always flies next to the least distance per unit of weight."""
     n = len(w)
     left = np.ones(n, dtype=bool)
@@ -149,18 +151,18 @@ def _greedy(dist, d0, w) -> np.ndarray:
     return np.array(order, dtype=np.int64)
 
 
-def ils_order(pts, above, w, budget_m: float, rng: np.random.Generator, kicks: int,
+def ils_order(dist, d0, w, budget_m: float, rng: np.random.Generator, kicks: int,
               order=None, deadline: float = math.inf,
-              stop_requested: Optional[Callable] = None, hover=None) -> list:
+              stop: Optional[Callable] = None, hover=None) -> list:
     """
     Return an order of fixed points by iterated local search (any N).
 
     Parameters
     ----------
-    pts : (n, 3) float
-        The users' points [m].
-    above : (3,) float
-        The point above the station [m].
+    dist : (n, n) float
+        Legs between the users' points [m] (:func:`legs_m`).
+    d0 : (n,) float
+        Legs from the point above the station [m].
     w : (n,) float
         w^I_w of each user.
     budget_m
@@ -174,23 +176,23 @@ def ils_order(pts, above, w, budget_m: float, rng: np.random.Generator, kicks: i
         Start order (default: weighted greedy).
     deadline
         time.monotonic() after which the best order so far is returned.
-    stop_requested
+    stop
         Polled with the deadline; True also returns the best order so far.
     hover : (n,) float, optional
         Each user's dwell time as a distance [m] (:mod:`kernels`); default none.
 
     """
-    n = len(pts)
+    n = len(d0)
     if n <= 1:
         return list(range(n))
     hover = np.zeros(n) if hover is None else np.asarray(hover, dtype=float)
-    dist = np.linalg.norm(pts[:, None, :] - pts[None, :, :], axis=2)
-    d0 = np.linalg.norm(pts - above, axis=1)
-    start = (_greedy(dist + hover[:, None], d0, w) if order is None
+    dist = np.ascontiguousarray(dist, dtype=float)
+    d0 = np.ascontiguousarray(d0, dtype=float)
+    start = (greedy_order(dist + hover[:, None], d0, w) if order is None
              else np.array(order, dtype=np.int64))
 
     def over() -> bool:
-        return time.monotonic() > deadline or (stop_requested is not None and stop_requested())
+        return time.monotonic() > deadline or (stop is not None and stop())
 
     def descend(cur):
         while True:
@@ -209,42 +211,217 @@ def ils_order(pts, above, w, budget_m: float, rng: np.random.Generator, kicks: i
     return [int(k) for k in best]
 
 
-def solve_default(areas: list, station_m, altitude_m: float, speed_mps: float, t_max_s: float,
-                  iw: float, los: LosIndex, params: PlannerSettings,
-                  on_progress: Optional[Callable] = None, en_route: bool = True,
-                  stop_requested: Optional[Callable] = None,
-                  initial_points: Optional[list] = None) -> SolveResult:
+@dataclass
+class _Search:
+    """What the steps of one run of the default optimizer share."""
+
+    problem: Problem
+    settings: PlannerConfig
+    clock: Clock
+    best: AnytimeBest
+    rng: np.random.Generator
+    deadline: float                 # of the search; the en-route pass may run to the limit
+    nodes: list                     # each user's valid grid nodes, (k_i, 3) [m]
+    regions: Optional[tuple]        # shrunk region boundaries (CSR), or None: grid descent
+    hover_m: np.ndarray             # each user's dwell as a distance [m]
+    flight_budget_s: float          # T_max less climb, descent and every dwell [s]
+    progress: ProgressCallback = None
+    done: int = 0                   # restarts done
+
+    def report(self) -> None:
+        """Send the progress record of the run so far."""
+        if self.progress is not None:
+            self.progress(self.best.progress(self.done, self.settings.iterations,
+                                             self.problem.n))
+
+    def tour(self, pts, stops, excluded=()) -> Optional[Tour]:
+        """Return the tour through ``stops`` at the points ``pts`` (see :func:`build_tour`)."""
+        return build_tour(self.problem, pts, stops, excluded,
+                          self.settings.en_route_spacing_m)
+
+
+def start_points(problem: Problem, nodes: list) -> np.ndarray:
     """
-    Plan with the default optimizer (same inputs and result as :func:`alg6.solve_alg6`).
+    Return the start point of each user (n, 3) [m].
+
+    The valid grid node closest to the point above the user, or the problem's warm-start
+    point where it still serves its user (Algorithm 2).
+    """
+    n = problem.n
+    start = np.array([nodes[i][np.argmin(np.linalg.norm(nodes[i][:, :2]
+                                                        - [a.user.x_m, a.user.y_m], axis=1))]
+                      for i, a in enumerate(problem.areas)]).reshape(n, 3)
+    for i, point in enumerate(problem.warm_start):
+        if point is None:
+            continue
+        p = np.array([point[0], point[1], problem.vehicle.altitude_m], dtype=float)
+        area = problem.areas[i]
+        if valid_service_points(p[None, :], area.user, area.d_max_m, problem.los)[0]:
+            start[i] = p
+    return start
+
+
+def checked(search: _Search, pts: np.ndarray) -> np.ndarray:
+    """Replace every point that fails Algorithm 2 by the nearest valid grid node (in place)."""
+    problem = search.problem
+    for i, area in enumerate(problem.areas):
+        if not valid_service_points(pts[i:i + 1], area.user, area.d_max_m, problem.los)[0]:
+            nodes = search.nodes[i]
+            pts[i] = nodes[np.argmin(np.linalg.norm(nodes - pts[i], axis=1))]
+    return pts
+
+
+def order_of(search: _Search, pts: np.ndarray, current) -> list:
+    """
+    Return the best order of the fixed points ``pts``.
+
+    N <= ``EXACT_MAX_N``: the compiled Held-Karp, or, when its tour is too long for the
+    T_max budget, the exact recursion with the budget; else the iterated local search from
+    ``current`` (None: the weighted greedy order).
+    """
+    problem = search.problem
+    weights = problem.weights
+    speed = problem.vehicle.speed_mps
+    dist, d0 = legs_m(problem, pts)
+    if problem.n <= EXACT_MAX_N:
+        order, _ = kernels.latency_dp(d0, dist, weights, search.hover_m)
+        if (kernels.evaluate(order, dist, d0, weights, search.hover_m)[1]
+                <= search.flight_budget_s * speed):
+            return [int(k) for k in order]
+        # The unbounded optimum is too long: the exact recursion with the budget.
+        users = np.arange(problem.n)
+        left = search.deadline - time.monotonic()
+        found = (order_points(problem, users, pts, problem.vehicle.tour_budget_s, 'dp', left)
+                 or order_points(problem, users, pts, math.inf, 'dp', left))
+        if found is not None:
+            return found
+    return ils_order(dist, d0, weights, search.flight_budget_s * speed, search.rng, _ILS_KICKS,
+                     current, search.deadline, search.clock.stopped, search.hover_m)
+
+
+def refine_on_grid(problem: Problem, order, pts: np.ndarray, nodes: list) -> None:
+    """Coordinate descent of each visited user's point over its valid grid nodes (in place)."""
+    travel = problem.travel
+    above = problem.vehicle.above_m
+    n = len(order)
+    ws = problem.weights[np.asarray(order)]
+    remaining = np.append(ws.sum() - np.concatenate([[0.0], np.cumsum(ws)[:-1]]), 0.0)
+    for _sweep in range(_MAX_SWEEPS):
+        moved = False
+        for k, u in enumerate(order):
+            prev = above if k == 0 else pts[order[k - 1]]
+            nxt = above if k == n - 1 else pts[order[k + 1]]
+            cand = nodes[u]
+            cost = (remaining[k] * travel.leg_m(cand, prev)
+                    + remaining[k + 1] * travel.leg_m(cand, nxt))
+            j = int(np.argmin(cost))
+            now = (remaining[k] * travel.leg_m(pts[u], prev)
+                   + remaining[k + 1] * travel.leg_m(pts[u], nxt))
+            if cost[j] < now * (1.0 - 1e-12) - 1e-12:
+                pts[u] = cand[j]
+                moved = True
+        if not moved:
+            break
+
+
+def refine(search: _Search, order, pts: np.ndarray) -> None:
+    """Move the points to their best positions for ``order`` (in place), step (a)."""
+    problem = search.problem
+    if search.regions is None:
+        refine_on_grid(problem, order, pts, search.nodes)
+        return
+    xy = np.ascontiguousarray(pts[:, :2])
+    kernels.refine_points(np.asarray(order, dtype=np.int64), xy, problem.vehicle.above_m[:2],
+                          problem.weights, search.regions[0], search.regions[1], _MAX_SWEEPS)
+    pts[:, :2] = xy
+
+
+def order_keys(search: _Search, pts: np.ndarray, *orders) -> list:
+    """Return (excess over the flight budget [s], weighted latency [m]) of each order."""
+    problem = search.problem
+    dist, d0 = legs_m(problem, pts)
+    keys = []
+    for order in orders:
+        lat, length = kernels.evaluate(np.asarray(order, dtype=np.int64), dist, d0,
+                                       problem.weights, search.hover_m)
+        keys.append((max(length / problem.vehicle.speed_mps - search.flight_budget_s, 0.0),
+                     lat))
+    return keys
+
+
+def offer_round(search: _Search, order, pts: np.ndarray) -> None:
+    """Offer the tour of the current order and points (anytime: every round)."""
+    if search.best.offer_tour(search.tour(checked(search, pts.copy()), order)):
+        search.report()
+
+
+def alternate(search: _Search, pts: np.ndarray) -> None:
+    """Alternate ordering and refinement from ``pts`` until a round does not improve."""
+    order = order_of(search, pts, None)
+    (key,) = order_keys(search, pts, order)
+    offer_round(search, order, pts)
+    for _round in range(_MAX_ROUNDS):
+        if search.clock.over(search.deadline):
+            break
+        trial = pts.copy()
+        refine(search, order, trial)
+        new_order = order_of(search, trial, order)
+        new_key, old_key = order_keys(search, trial, new_order, order)
+        if old_key <= new_key:
+            new_order, new_key = order, old_key
+        # A round that does not lower (excess over the budget, latency) ends the descent.
+        if not _better_key(new_key, key):
+            break
+        pts, order, key = trial, new_order, new_key
+        offer_round(search, order, pts)
+
+
+def perturbed(search: _Search, pts: np.ndarray) -> np.ndarray:
+    """Return a copy of ``pts`` where each user keeps its point or gets a random valid node."""
+    out = pts.copy()
+    for i, nodes in enumerate(search.nodes):
+        if search.rng.random() < 0.5:
+            out[i] = nodes[search.rng.integers(len(nodes))]
+    return out
+
+
+def en_route_pass(search: _Search, best_pts: np.ndarray) -> None:
+    """Drop stops, lowest weight first, while serving that user on the way lowers the objective."""
+    problem = search.problem
+    best = search.best
+    stops = list(best.item.stop_users)
+    excluded = []
+    areas = problem.areas
+    for u in sorted(stops, key=lambda i: (areas[i].user.w, areas[i].user.user_id)):
+        if problem.dwell_s[u] > 0.0:
+            continue
+        if search.clock.over():
+            break
+        trial_stops = [s for s in stops if s != u]
+        if best.offer_tour(search.tour(best_pts, trial_stops, excluded + [u])):
+            stops, excluded = trial_stops, excluded + [u]
+    search.report()
+
+
+def solve_default(problem: Problem, settings: PlannerConfig, progress: ProgressCallback = None,
+                  stop: StopRequest = None) -> SolveResult:
+    """
+    Plan with the default optimizer.
 
     Parameters
     ----------
-    areas
-        ServiceArea of each user to serve (all non-empty).
-    station_m : (3,) float
-        Charging station [m]; the UAV climbs from it to ``altitude_m``.
-    altitude_m
-        Flight altitude [m].
-    speed_mps
-        Constant speed [m/s].
-    t_max_s
-        Largest mission time [s].
-    iw
-        Priority exponent I_w.
-    los
-        Line-of-sight index (for the exact en-route checks).
-    params
-        Seed, time limit, nominal iterations (restarts), en-route sampling step.
-    on_progress
-        Called as on_progress(iteration, iterations_total, best_objective, elapsed_s).
-    en_route
-        Whether to try serving users on the way instead of at a stop (step 3).
-    stop_requested
+    problem
+        The problem (every area non-empty); its ``warm_start`` points, where they still
+        serve their users (Algorithm 2), are where the first restart starts.
+    settings
+        Seed, time limit, nominal iterations (restarts), en-route service and its sampling
+        step.
+    progress
+        Called with an :class:`anytime.Progress` whenever the best tour improves and after
+        every restart.
+    stop
         Polled with the time limit; when it returns True the run ends with the best tour so
         far (status 'cancelled'; the en-route step is skipped).
-    initial_points
-        Warm start: for each area, a service point (3,) [m] to start from (e.g. the last
-        plan's), or None; a point that does not serve its user (Algorithm 2) is ignored.
 
     Returns
     -------
@@ -253,191 +430,47 @@ def solve_default(areas: list, station_m, altitude_m: float, speed_mps: float, t
 
     """
     kernels.warm_up()
-    t0 = time.monotonic()
-    # The search stops at 90 % of the limit; the en-route step gets the rest.
-    deadline = t0 + 0.9 * params.time_limit_s
-    hard_deadline = t0 + params.time_limit_s
-    areas = list(areas)
-    n = len(areas)
-    station = np.asarray(station_m, dtype=float)
-    above = np.array([station[0], station[1], altitude_m])
-    climb_s = (altitude_m - station[2]) / speed_mps
-    weights = np.array([a.user.w for a in areas], dtype=float) ** iw
-    dwell = np.array([a.user.dwell_s for a in areas], dtype=float)
-    hover = dwell * speed_mps
-    nodes = [np.asarray(a.points_xyz_m, dtype=float) for a in areas]
-    budget_s = t_max_s - 2.0 * climb_s
-    # What is left for flying once every user's dwell is taken off [s].
-    flight_budget_s = budget_s - float(dwell.sum())
-    rng = np.random.default_rng(params.seed)
-    total = int(params.iterations)
-    regions = region_edges(areas)
-
-    def stopped() -> bool:
-        return stop_requested is not None and stop_requested()
-
-    def over(limit: float) -> bool:
-        return time.monotonic() > limit or stopped()
-
-    best: Optional[Tour] = None
-    best_key = (True, math.inf)
-    time_to_best = 0.0
+    clock = Clock(settings.time_limit_s, stop)
+    n = problem.n
+    vehicle = problem.vehicle
+    nodes = [np.asarray(a.points_xyz_m, dtype=float) for a in problem.areas]
+    search = _Search(
+        problem, settings, clock, AnytimeBest(vehicle.t_max_s, clock),
+        np.random.default_rng(settings.seed),
+        # The search stops at 90 % of the limit; the en-route step gets the rest.
+        clock.t0 + 0.9 * settings.time_limit_s, nodes,
+        region_edges(problem.areas) if problem.travel.straight_line else None,
+        problem.dwell_s * vehicle.speed_mps,
+        # What is left for flying once every user's dwell is taken off [s].
+        vehicle.tour_budget_s - float(problem.dwell_s.sum()), progress)
+    best = search.best
+    total = int(settings.iterations)
+    start = start_points(problem, nodes)
     status = 'completed'
-
-    def tour_of(pts, stops, excluded=()) -> Optional[Tour]:
-        return build_tour(areas, pts, np.asarray(stops, dtype=int),
-                          np.asarray(excluded, dtype=int), above, climb_s, weights, speed_mps,
-                          los, params.en_route_spacing_m)
-
-    def offer(tour: Optional[Tour]) -> bool:
-        nonlocal best, best_key, time_to_best
-        if tour is None:
-            return False
-        key = (tour.mission_time_s > t_max_s, tour.objective)
-        if key < best_key:
-            best, best_key = tour, key
-            time_to_best = time.monotonic() - t0
-            return True
-        return False
-
-    def order_of(pts, current) -> list:
-        if n <= EXACT_MAX_N:
-            dist = np.linalg.norm(pts[:, None, :] - pts[None, :, :], axis=2)
-            d0 = np.linalg.norm(pts - above, axis=1)
-            order, _ = kernels.latency_dp(d0, dist, weights, hover)
-            if (kernels.evaluate(order, dist, d0, weights, hover)[1]
-                    <= flight_budget_s * speed_mps):
-                return [int(k) for k in order]
-            # The unbounded optimum is too long: the exact recursion with the budget.
-            left = deadline - time.monotonic()
-            found = (_order(above, pts, weights, speed_mps, budget_s, 'dp', left, dwell)
-                     or _order(above, pts, weights, speed_mps, math.inf, 'dp', left, dwell))
-            if found is not None:
-                return found
-        return ils_order(pts, above, weights, flight_budget_s * speed_mps, rng, _ILS_KICKS,
-                         current, deadline, stop_requested, hover)
-
-    def refine(order, pts) -> None:
-        if regions is None:
-            _refine_on_grid(order, pts, nodes, above, weights)
-            return
-        xy = np.ascontiguousarray(pts[:, :2])
-        kernels.refine_points(np.asarray(order, dtype=np.int64), xy, above[:2], weights,
-                              regions[0], regions[1], _MAX_SWEEPS)
-        pts[:, :2] = xy
-
-    def keys_of(pts, *orders) -> list:
-        """Return (excess over the flight budget [s], weighted latency [m]) of each order."""
-        dist = np.linalg.norm(pts[:, None, :] - pts[None, :, :], axis=2)
-        d0 = np.linalg.norm(pts - above, axis=1)
-        keys = []
-        for order in orders:
-            lat, length = kernels.evaluate(np.asarray(order, dtype=np.int64), dist, d0,
-                                           weights, hover)
-            keys.append((max(length / speed_mps - flight_budget_s, 0.0), lat))
-        return keys
-
-    def report(order, pts) -> None:
-        """Offer the tour of the current order and points (anytime: every round)."""
-        if offer(tour_of(checked(pts.copy()), order)) and on_progress is not None:
-            on_progress(done, total, best.objective, time.monotonic() - t0)
-
-    def alternate(pts) -> tuple:
-        order = order_of(pts, None)
-        (key,) = keys_of(pts, order)
-        report(order, pts)
-        for _round in range(100):
-            if over(deadline):
-                break
-            trial = pts.copy()
-            refine(order, trial)
-            new_order = order_of(trial, order)
-            new_key, old_key = keys_of(trial, new_order, order)
-            if old_key <= new_key:
-                new_order, new_key = order, old_key
-            # A round that does not lower (excess over the budget, latency) ends the descent.
-            if not _better_key(new_key, key):
-                break
-            pts, order, key = trial, new_order, new_key
-            report(order, pts)
-        return order, pts
-
-    def checked(pts) -> np.ndarray:
-        """Replace every point that fails Algorithm 2 by the nearest valid grid node."""
-        for i, area in enumerate(areas):
-            if not valid_service_points(pts[i:i + 1], area.user, area.d_max_m, los)[0]:
-                pts[i] = nodes[i][np.argmin(np.linalg.norm(nodes[i] - pts[i], axis=1))]
-        return pts
-
-    # Start: the node closest to the point above each user, or the warm-start point.
-    start = np.array([nodes[i][np.argmin(np.linalg.norm(nodes[i][:, :2]
-                                                        - [a.user.x_m, a.user.y_m], axis=1))]
-                      for i, a in enumerate(areas)]).reshape(n, 3)
-    for i, point in enumerate(initial_points or ()):
-        if point is None:
-            continue
-        p = np.array([point[0], point[1], altitude_m], dtype=float)
-        if np.all(np.isfinite(p)) and valid_service_points(p[None, :], areas[i].user,
-                                                           areas[i].d_max_m, los)[0]:
-            start[i] = p
-    done = 0
     best_pts = None
     if n > EXACT_MAX_N:
         # A first plan at once: the weighted greedy order over the start points.
-        dist = np.linalg.norm(start[:, None, :] - start[None, :, :], axis=2)
-        report(list(_greedy(dist + hover[:, None], np.linalg.norm(start - above, axis=1),
-                            weights)), start)
+        dist, d0 = legs_m(problem, start)
+        offer_round(search, list(greedy_order(dist + search.hover_m[:, None], d0,
+                                              problem.weights)), start)
     for it in range(max(total, 1)):
-        if it > 0 and over(deadline):
-            status = 'cancelled' if stopped() else 'time_limit'
+        if it > 0 and clock.over(search.deadline):
+            status = 'cancelled' if clock.stopped() else 'time_limit'
             break
-        if it == 0 or best_pts is None:
-            pts = start.copy()
-        else:
-            # Perturb the best points: each user keeps its point or gets a random valid node.
-            pts = best_pts.copy()
-            for i in range(n):
-                if rng.random() < 0.5:
-                    pts[i] = nodes[i][rng.integers(len(nodes[i]))]
-        before = best
+        pts = start.copy() if it == 0 or best_pts is None else perturbed(search, best_pts)
+        before = best.item
         # alternate() has offered every tour it went through, its last one included.
-        alternate(pts)
-        if best is not before or best_pts is None:
-            best_pts = np.array([best.service[i][1] for i in range(n)]).reshape(n, 3)
-        done = it + 1
-        if on_progress is not None:
-            on_progress(done, total, best.objective if best else math.nan,
-                        time.monotonic() - t0)
-
-    # En-route service: drop stops, lowest weight first, while that lowers the objective.
-    if en_route and best is not None and best_pts is not None and not stopped():
-        stops = list(best.stop_users)
-        excluded = []
-        for u in sorted(stops, key=lambda i: (areas[i].user.w, areas[i].user.user_id)):
-            if dwell[u] > 0.0:
-                continue
-            if over(hard_deadline):
-                break
-            trial_stops = [s for s in stops if s != u]
-            tour = tour_of(best_pts, trial_stops, excluded + [u])
-            if tour is None:
-                continue
-            key = (tour.mission_time_s > t_max_s, tour.objective)
-            if key < best_key:
-                best, best_key = tour, key
-                time_to_best = time.monotonic() - t0
-                stops, excluded = trial_stops, excluded + [u]
-        if on_progress is not None:
-            on_progress(done, total, best.objective, time.monotonic() - t0)
-
-    if stopped():
+        alternate(search, pts)
+        if best.item is not before or best_pts is None:
+            best_pts = np.array([best.item.service[i][1] for i in range(n)]).reshape(n, 3)
+        search.done = it + 1
+        search.report()
+    if settings.en_route and best.found and best_pts is not None and not clock.stopped():
+        en_route_pass(search, best_pts)
+    if clock.stopped():
         status = 'cancelled'
-    elapsed = time.monotonic() - t0
-    if best is None:
-        return SolveResult('no_solution', False, 'no tour found', None, False, done, elapsed,
-                           0.0, 'default')
-    feasible = best.mission_time_s <= t_max_s
-    message = (f'{done} restarts, best objective {best.objective:.1f} s' if feasible else
-               f'best mission time {best.mission_time_s:.1f} s exceeds t_max {t_max_s:.1f} s')
-    return SolveResult(status, True, message, best, feasible, done, elapsed, time_to_best,
-                       'default')
+    if not best.found:
+        return SolveResult('no_solution', False, 'no tour found', None, False, search.done,
+                           clock.elapsed_s(), 0.0, 'default')
+    return result_of(best, status, 'default', search.done, clock,
+                     f'{search.done} restarts, best objective {best.objective:.1f} s')

@@ -13,7 +13,13 @@ With a finite T_max (the return leg counts), the unconstrained optimum is tried 
 its tour does not fit, labels (cost, elapsed time) are kept per state and only the Pareto
 non-dominated ones survive (both extend by the same amounts, so a dominated label can never
 become better). Labels that cannot reach their farthest unserved user and come back within
-T_max are pruned (straight-line times obey the triangle inequality).
+T_max are pruned (valid for any travel times that obey the triangle inequality, as
+straight lines and shortest paths do).
+
+The recursion takes the travel-time matrix over the depot and every candidate (from the
+problem's travel model, :meth:`travel.StraightLineTravel.times_s`, the dwell times in its
+rows), so it never measures a leg itself. :func:`solve_exact_method` is the ``exact``
+method: candidates spread over each user's valid grid nodes, the optimum over them, the tour.
 """
 
 from dataclasses import dataclass
@@ -21,7 +27,10 @@ import math
 
 import numpy as np
 
+from .anytime import Clock, Progress
+from .tour import build_tour, SolveResult
 from ..errors import InvalidInputError
+from ..validate import finite_array, integer
 
 #: Largest number of users the recursion accepts (2^n states per candidate).
 MAX_EXACT_USERS = 18
@@ -61,38 +70,22 @@ class ExactResult:
     mission_time_s: float
 
 
-def _validate(depot_m, candidates, weights, speed_mps: float, t_max_s: float,
-              max_labels: int, dwell_s) -> tuple:
-    depot = np.asarray(depot_m, dtype=float).reshape(-1)
-    if depot.shape != (3,) or not np.all(np.isfinite(depot)):
-        raise InvalidInputError(f'depot_m must be 3 finite numbers, got {depot_m!r}')
-    w = np.asarray(weights, dtype=float).reshape(-1)
+def _validate(times_s, sizes, weights, t_max_s: float, max_labels: int) -> tuple:
+    w = finite_array(np.asarray(weights, dtype=float).reshape(-1), 'weights', (None,), lo=0.0)
     n = w.size
-    if not np.all(np.isfinite(w)) or np.any(w < 0.0):
-        raise InvalidInputError('weights must be finite and >= 0')
-    if len(candidates) != n:
-        raise InvalidInputError(f'{len(candidates)} candidate sets for {n} weights')
+    sizes = np.asarray(sizes).reshape(-1)
+    if sizes.size != n:
+        raise InvalidInputError(f'{sizes.size} candidate sets for {n} weights')
     if n > MAX_EXACT_USERS:
         raise InvalidInputError(f'exact needs at most {MAX_EXACT_USERS} users, got {n}')
-    pts = []
-    for i, cand in enumerate(candidates):
-        p = np.asarray(cand, dtype=float)
-        if p.ndim == 1 and p.size == 3:
-            p = p.reshape(1, 3)
-        if p.ndim != 2 or p.shape[1] != 3 or p.shape[0] < 1 or not np.all(np.isfinite(p)):
-            raise InvalidInputError(f'candidates[{i}] must be a non-empty (k, 3) array of '
-                                    f'finite numbers, got shape {p.shape}')
-        pts.append(p)
-    if not (math.isfinite(speed_mps) and speed_mps > 0.0):
-        raise InvalidInputError(f'speed_mps must be finite and > 0, got {speed_mps}')
+    for i, k in enumerate(sizes):
+        integer(k, f'sizes[{i}] (candidates of user {i})', lo=1)
+    count = int(sizes.sum())
+    c = finite_array(times_s, 'times_s', (count + 1, count + 1), unit='s', lo=0.0)
     if math.isnan(float(t_max_s)):
         raise InvalidInputError('t_max_s must be a number (inf for no limit), got nan')
-    if int(max_labels) < 1:
-        raise InvalidInputError(f'max_labels must be >= 1, got {max_labels}')
-    dwell = np.zeros(n) if dwell_s is None else np.asarray(dwell_s, dtype=float).reshape(-1)
-    if dwell.size != n or not np.all(np.isfinite(dwell)) or np.any(dwell < 0.0):
-        raise InvalidInputError(f'dwell_s must be {n} finite numbers >= 0, got {dwell_s!r}')
-    return depot, pts, w, n, dwell
+    integer(int(max_labels), 'max_labels', lo=1)
+    return c, sizes.astype(np.int64), w, n
 
 
 def _unconstrained(c: np.ndarray, owner: np.ndarray, cols: list, w: np.ndarray) -> tuple:
@@ -224,30 +217,26 @@ def _labels(c: np.ndarray, back: np.ndarray, owner: np.ndarray, cols: list, w: n
     return objective, seq
 
 
-def solve_exact(depot_m, candidates: list, weights, speed_mps: float,
-                t_max_s: float = math.inf, max_labels: int = 2_000_000,
-                dwell_s=None) -> ExactResult:
+def solve_exact(times_s, sizes, weights, t_max_s: float = math.inf,
+                max_labels: int = 2_000_000) -> ExactResult:
     """
     Return the optimal order and candidate choice minimizing sum_i w_i t_i within T_max.
 
     Parameters
     ----------
-    depot_m : (3,) float
-        Depot (charging station) position [m]; the tour starts and ends there.
-    candidates
-        For each user i, a (k_i, 3) array of candidate service points [m], k_i >= 1.
+    times_s : (K + 1, K + 1) float
+        Travel times [s], index 0 the depot (the tour starts and ends there), then the
+        K = sum(sizes) candidates, user 0's first; each row leaving a candidate includes its
+        user's dwell time (:meth:`travel.StraightLineTravel.times_s`). Finite, >= 0.
+    sizes : (n,) int
+        Candidates of each user, >= 1.
     weights : (n,) float
         Non-negative weight of each user (w^I_w in the paper).
-    speed_mps
-        Constant speed [m/s], > 0.
     t_max_s
         Longest allowed tour, return to the depot included [s]; inf for no limit.
     max_labels
         Most Pareto labels one layer (set size) may hold when T_max binds; beyond it the
         run stops with status 'label_limit'.
-    dwell_s : (n,) float, optional
-        Hover time at each user's point [s], >= 0 (default none): it delays every later
-        user and the return, and counts in the mission time.
 
     Returns
     -------
@@ -260,22 +249,17 @@ def solve_exact(depot_m, candidates: list, weights, speed_mps: float,
         If an input is malformed, or there are more than MAX_EXACT_USERS users.
 
     """
-    depot, pts, w, n, dwell = _validate(depot_m, candidates, weights, speed_mps, t_max_s,
-                                        max_labels, dwell_s)
+    c, sizes, w, n = _validate(times_s, sizes, weights, t_max_s, max_labels)
     t_max_s = float(t_max_s)
     if n == 0:
         if t_max_s < 0.0:
             return ExactResult('infeasible', False, 'T_max < 0', [], [], math.inf, math.inf)
         return ExactResult('optimal', True, 'no users', [], [], 0.0, 0.0)
-    allp = np.vstack([depot.reshape(1, 3)] + pts)
-    c = np.linalg.norm(allp[:, None, :] - allp[None, :, :], axis=2) / speed_mps
-    owner = np.concatenate([np.full(p.shape[0], i) for i, p in enumerate(pts)])
-    # Leaving a column includes its user's dwell (arrival to next arrival, or to the depot).
-    c[1:, :] += dwell[owner][:, None]
+    owner = np.repeat(np.arange(n), sizes)
     # c[0, q] depot -> column q; c[q + 1, r] column q -> column r; back[q] column q -> depot.
     c_from = c[:, 1:]
     back = c[1:, 0].copy()
-    starts = np.cumsum([0] + [p.shape[0] for p in pts])
+    starts = np.concatenate([[0], np.cumsum(sizes)])
     cols = [np.arange(starts[i], starts[i + 1]) for i in range(n)]
     tol = 1e-9 * max(1.0, abs(t_max_s))
 
@@ -310,3 +294,82 @@ def solve_exact(depot_m, candidates: list, weights, speed_mps: float,
                            'layer; no proven optimum', [], [], math.inf, math.inf)
     objective, seq = found
     return result('optimal', 'optimal (T_max binding, Pareto labels)', objective, seq)
+
+
+def spread_candidates(points_m: np.ndarray, start_xy_m, count: int) -> np.ndarray:
+    """
+    Return up to ``count`` of ``points_m`` by farthest-point sampling from near ``start_xy_m``.
+
+    Parameters
+    ----------
+    points_m : (k, 3) float
+        Valid service points [m], k >= 1.
+    start_xy_m : (2,) float
+        The first candidate is the point nearest this position [m].
+    count
+        Candidates wanted, >= 1.
+
+    """
+    pts = np.asarray(points_m, dtype=float)
+    first = int(np.argmin(np.linalg.norm(pts[:, :2] - np.asarray(start_xy_m), axis=1)))
+    chosen = [first]
+    gap = np.linalg.norm(pts - pts[first], axis=1)
+    while len(chosen) < min(count, len(pts)):
+        k = int(np.argmax(gap))
+        if gap[k] <= 0.0:
+            break
+        chosen.append(k)
+        gap = np.minimum(gap, np.linalg.norm(pts - pts[k], axis=1))
+    return pts[chosen]
+
+
+def solve_exact_method(problem, settings, progress=None, stop=None) -> SolveResult:
+    """
+    Run the ``exact`` method: the optimum over ``settings.exact_candidates`` points per user.
+
+    The candidates are spread over each user's valid grid nodes by farthest-point
+    sampling, starting with the node nearest the point above the user; every user is served
+    at a stop, T_max respected. It needs N <= ``MAX_EXACT_USERS``; beyond, the result is
+    status 'too_large' without a tour. The recursion is not interrupted by the time limit
+    or ``stop``.
+
+    Parameters
+    ----------
+    problem
+        The :class:`problem.Problem`.
+    settings
+        The planner's :class:`config.PlannerConfig` (``exact_candidates``).
+    progress
+        Called with one :class:`anytime.Progress` once the tour is known.
+    stop
+        Not polled (see above); accepted like every optimizer's.
+
+    Returns
+    -------
+    SolveResult
+        Status 'optimal', 'too_large', 'infeasible' or 'label_limit'.
+
+    """
+    clock = Clock(settings.time_limit_s, stop)
+    n = problem.n
+    if n > MAX_EXACT_USERS:
+        return SolveResult('too_large', False, f'exact handles at most {MAX_EXACT_USERS} users, '
+                           f'got {n}', None, False, 0, 0.0, 0.0, 'exact')
+    candidates = [spread_candidates(a.points_xyz_m, (a.user.x_m, a.user.y_m),
+                                    settings.exact_candidates) for a in problem.areas]
+    sizes = [len(c) for c in candidates]
+    times = problem.travel.times_s(problem.vehicle.above_m, np.vstack(candidates),
+                                   np.repeat(problem.dwell_s, sizes))
+    res = solve_exact(times, sizes, problem.weights, t_max_s=problem.vehicle.tour_budget_s)
+    elapsed = clock.elapsed_s()
+    if not res.success:
+        return SolveResult(res.status, False, res.message, None, False, 1, elapsed, 0.0,
+                           'exact')
+    chosen = np.array([candidates[i][res.choice[i]] for i in range(n)]).reshape(n, 3)
+    tour = build_tour(problem, chosen, res.order, (), settings.en_route_spacing_m)
+    if progress is not None:
+        progress(Progress('optimizing', 1, 1, tour.objective, elapsed, len(tour.service)))
+    return SolveResult('optimal', True, f'optimal over {settings.exact_candidates} candidate(s) '
+                       f'per user, objective {tour.objective:.1f} s', tour,
+                       tour.mission_time_s <= problem.vehicle.t_max_s, 1, elapsed, elapsed,
+                       'exact')

@@ -87,19 +87,19 @@ class SolveResult:
     details: dict = field(default_factory=dict)
 
 
-def build_tour(areas, chosen, stops, excluded, above, climb_s, weights, speed_mps, los,
-               spacing_m) -> Optional[Tour]:
+def build_tour(problem, chosen, stops, excluded=(), spacing_m: float = 2.0) -> Optional[Tour]:
     """
     Fly the tour through ``stops``; return None if an excluded user is never served.
 
     Each stop's user is served on arrival and the UAV hovers there for its ``dwell_s``; an
     excluded user is served where the path first enters its region, at the time the UAV
-    gets there (the hovering at the stops before it included).
+    gets there (the hovering at the stops before it included). Leg lengths come from the
+    problem's travel model.
 
     Parameters
     ----------
-    areas
-        Service areas, indexed like ``chosen``.
+    problem
+        The :class:`problem.Problem` (areas, vehicle, weights, travel model, LoS index).
     chosen : (n, 3) float
         The service point of each user [m].
     stops : (k,) int
@@ -107,16 +107,6 @@ def build_tour(areas, chosen, stops, excluded, above, climb_s, weights, speed_mp
     excluded : (m,) int
         Users to serve on the way (first entry into their region), or none; each with a
         zero dwell time.
-    above : (3,) float
-        The point above the station at the flight altitude [m].
-    climb_s
-        Climb (and descent) time at the station [s].
-    weights : (n,) float
-        w^I_w of each user.
-    speed_mps
-        Constant speed [m/s].
-    los
-        Line-of-sight index (for the en-route checks).
     spacing_m
         Path sampling step of the en-route fallback [m].
 
@@ -126,12 +116,18 @@ def build_tour(areas, chosen, stops, excluded, above, climb_s, weights, speed_mp
         If an excluded user has a dwell time (the optimizers never exclude one).
 
     """
+    areas = problem.areas
+    vehicle = problem.vehicle
+    above = vehicle.above_m
+    climb_s = vehicle.climb_s
+    speed_mps = vehicle.speed_mps
     stops = np.asarray(stops, dtype=int)
+    excluded = np.asarray(excluded, dtype=int)
     path = np.vstack([above[None, :], chosen[stops], above[None, :]])
-    legs = np.linalg.norm(np.diff(path, axis=0), axis=1)
+    legs = problem.travel.leg_m(path[:-1], path[1:])
     arc_at = np.concatenate([[0.0], np.cumsum(legs)])            # of every path vertex [m]
     # Hover before leaving each vertex: none above the station, the stop's user's dwell.
-    hover = np.concatenate([[0.0], [areas[k].user.dwell_s for k in stops], [0.0]])
+    hover = np.concatenate([[0.0], problem.dwell_s[stops], [0.0]])
     hovered = np.concatenate([[0.0], np.cumsum(hover)[:-1]])     # before reaching vertex i
     arrival = climb_s + arc_at / speed_mps + hovered
     service = {int(k): (float(arrival[i + 1]), tuple(map(float, chosen[k])), False)
@@ -139,11 +135,11 @@ def build_tour(areas, chosen, stops, excluded, above, climb_s, weights, speed_mp
     if len(excluded):
         samples, arc = sample_path(path, spacing_m)
         for k in excluded:
-            if areas[k].user.dwell_s > 0.0:
+            if problem.dwell_s[k] > 0.0:
                 raise ValueError(f'user {areas[k].user.user_id!r} has a dwell time and '
                                  'cannot be served on the way')
-            hit = first_service_on_path(path, samples, arc, areas[k].user, areas[k].d_max_m, los,
-                                        areas[k].region)
+            hit = first_service_on_path(path, samples, arc, areas[k].user, areas[k].d_max_m,
+                                        problem.los, areas[k].region)
             if hit is None:
                 return None
             # Hovering counts at the vertices strictly before the entry point (an entry at a
@@ -151,6 +147,40 @@ def build_tour(areas, chosen, stops, excluded, above, climb_s, weights, speed_mp
             before = int(np.searchsorted(arc_at, hit[0], side='left'))
             service[int(k)] = (climb_s + hit[0] / speed_mps + float(hover[:before].sum()),
                                tuple(map(float, hit[1])), True)
+    weights = problem.weights
     objective = float(sum(weights[k] * t for k, (t, _, _) in service.items()))
     mission_time = float(arrival[-1] + climb_s)
     return Tour(path, tuple(int(k) for k in stops), service, objective, mission_time)
+
+
+def result_of(best, status: str, method: str, iterations: int, clock, message: str,
+              details: Optional[dict] = None) -> SolveResult:
+    """
+    Return the :class:`SolveResult` of a run whose best tour is ``best.item``.
+
+    Parameters
+    ----------
+    best
+        The run's :class:`anytime.AnytimeBest` (its item a :class:`Tour`).
+    status
+        The run's status when a tour was found.
+    method
+        The method that ran.
+    iterations
+        Iterations, generations or restarts done.
+    clock
+        The run's :class:`anytime.Clock`.
+    message
+        What happened when the best tour respects T_max (otherwise the message says by
+        how much it does not).
+    details
+        The method's own counts.
+
+    """
+    tour = best.item
+    feasible = best.feasible
+    if not feasible:
+        message = (f'best mission time {tour.mission_time_s:.1f} s exceeds t_max '
+                   f'{best.t_max_s:.1f} s')
+    return SolveResult(status, True, message, tour, feasible, iterations, clock.elapsed_s(),
+                       best.time_to_best_s, method, dict(details or {}))

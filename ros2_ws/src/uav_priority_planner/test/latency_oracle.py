@@ -1,60 +1,42 @@
 """
-Exact order for fixed service points: minimum weighted latency by dynamic programming.
+Test oracles of the order problem for fixed points, and a convenience over the exact solver.
+
+:func:`min_weighted_latency_order` is the one-candidate, unconstrained Held-Karp recursion,
+written independently of :mod:`core.optimize.exact` and :mod:`core.optimize.kernels`: the
+tests check the exact solver, the compiled kernels and both MILPs against it (it was
+``core/optimize/latency_dp.py``; only tests use it). :func:`times_s` and :func:`exact` build
+their travel-time matrices with the planner's one travel model.
 
 From a depot at time 0, visit points p_1..p_n once each at constant speed; the objective is
 sum_k c_k t_k (c_k = w_k^I_w, t_k = arrival time at p_k). An arc flown while the set S is
 already served costs travel_time * (total weight not in S), so the objective is additive
-over arcs and the Held-Karp recursion over (served set, last point) is exact. This solves
-the same subproblem as the paper's Algorithm 5 MILP, to optimality.
-
-The planner orders points with :func:`exact.solve_exact` (several candidates per user, T_max);
-:func:`min_weighted_latency_order` is its one-candidate, unconstrained special case, kept as a
-second, simpler implementation that the tests check the exact solver and the MILPs against.
+over arcs and the Held-Karp recursion over (served set, last point) is exact.
 """
+
+import math
 
 import numpy as np
 
-from ..errors import InvalidInputError
+from uav_priority_planner.core.errors import InvalidInputError
+from uav_priority_planner.core.optimize.exact import solve_exact
+from uav_priority_planner.core.optimize.travel import StraightLineTravel
 
-#: Largest number of points the exact recursion accepts (2^n * n^2 work).
+#: Largest number of points the recursion accepts (2^n * n^2 work).
 MAX_DP_POINTS = 16
 
 
-def travel_times_s(depot_m, points_m, speed_mps: float, dwell_s=None) -> np.ndarray:
-    """
-    Return the (n + 1, n + 1) matrix of straight-line travel times; index 0 is the depot.
+def times_s(depot_m, points_m, speed_mps, dwell_s=None):
+    """Return the depot-first travel-time matrix of straight legs (the planner's model)."""
+    return StraightLineTravel(speed_mps).times_s(depot_m, points_m, dwell_s)
 
-    With dwell times, row k + 1 (leaving point k) includes point k's dwell: the time from
-    arriving at k to arriving at the next point (or back at the depot). Every model that
-    takes this matrix (the dynamic programmes, both MILPs) then counts the hovering exactly:
-    a point's time is still its arrival time, and the last dwell is on the way back.
 
-    Parameters
-    ----------
-    depot_m : (3,) float
-        Depot position [m].
-    points_m : (n, 3) float
-        Points [m].
-    speed_mps
-        Constant speed [m/s], > 0.
-    dwell_s : (n,) float, optional
-        Hover time at each point [s], finite and >= 0 (default none).
-
-    """
-    if not speed_mps > 0.0:
-        raise InvalidInputError(f'speed_mps must be > 0, got {speed_mps}')
-    all_pts = np.vstack([np.asarray(depot_m, dtype=float).reshape(1, 3),
-                         np.asarray(points_m, dtype=float).reshape(-1, 3)])
-    diff = all_pts[:, None, :] - all_pts[None, :, :]
-    times = np.linalg.norm(diff, axis=2) / speed_mps
-    if dwell_s is not None:
-        dwell = np.asarray(dwell_s, dtype=float).reshape(-1)
-        if dwell.size != times.shape[0] - 1 or not np.all(np.isfinite(dwell)) or np.any(
-                dwell < 0.0):
-            raise InvalidInputError(f'dwell_s must be {times.shape[0] - 1} finite numbers '
-                                    f'>= 0, got {dwell_s!r}')
-        times[1:, :] += dwell[:, None]
-    return times
+def exact(depot_m, candidates, weights, speed_mps, t_max_s=math.inf, dwell_s=None, **kw):
+    """Return :func:`solve_exact` over candidate sets (one (k_i, 3) array per user)."""
+    sizes = [len(np.asarray(c).reshape(-1, 3)) for c in candidates]
+    pts = np.vstack([np.asarray(c, dtype=float).reshape(-1, 3) for c in candidates]
+                    or [np.zeros((0, 3))])
+    dwell = None if dwell_s is None else np.repeat(np.asarray(dwell_s, dtype=float), sizes)
+    return solve_exact(times_s(depot_m, pts, speed_mps, dwell), sizes, weights, t_max_s, **kw)
 
 
 def weighted_latency(order, times_s: np.ndarray, weights) -> float:
