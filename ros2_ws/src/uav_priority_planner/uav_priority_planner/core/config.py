@@ -12,6 +12,7 @@ import yaml
 
 from .constants import BOLTZMANN_J_PER_K
 from .errors import ConfigError, InvalidInputError
+from .frames import GeodeticOrigin
 from .settings import check_fields, flatten, from_mapping, param, unflatten
 
 #: Names of the optimization methods the planner knows.
@@ -63,6 +64,12 @@ class OriginConfig:
         check_fields(self)
         if (self.lat_deg is None) != (self.lon_deg is None):
             raise ConfigError('origin: give both lat_deg and lon_deg, or neither')
+
+    def geodetic(self) -> Optional[GeodeticOrigin]:
+        """Return the origin as a GeodeticOrigin, or None (the centre of the map)."""
+        if self.lat_deg is None:
+            return None
+        return GeodeticOrigin(self.lat_deg, self.lon_deg, self.alt_m)
 
 
 @dataclass(frozen=True)
