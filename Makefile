@@ -12,10 +12,10 @@ test: setup
 	@bash scripts/run_tests.sh
 
 figures: setup
-	@bash -c '. scripts/env.sh && python -m uav_priority_planner.figures --out-dir docs/figures'
+	@bash -c '. scripts/env.sh && python -m uav_priority_planner.paper.figures --out-dir docs/figures'
 
 reproduce: setup
-	@bash -c '. scripts/env.sh && python -m uav_priority_planner.reproduce --out docs/reproduction.md --figures-dir docs/figures'
+	@bash -c '. scripts/env.sh && python -m uav_priority_planner.paper.reproduce --out docs/reproduction.md --figures-dir docs/figures'
 
 clean:
 	rm -rf ros2_ws/build ros2_ws/install ros2_ws/log out

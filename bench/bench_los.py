@@ -39,9 +39,9 @@ from uav_priority_planner.core.config import BuildingsConfig  # noqa: E402
 from uav_priority_planner.core.constants import LOS_TOLERANCE_M  # noqa: E402
 from uav_priority_planner.core.errors import MapLoadError  # noqa: E402
 from uav_priority_planner.core.geometry.los import LosIndex  # noqa: E402
-from uav_priority_planner.core.geometry.paper_los import paper_algorithm1_los  # noqa: E402
 from uav_priority_planner.core.maps import default_map_path, load_map  # noqa: E402
 from uav_priority_planner.core.synthetic import synthetic_downtown  # noqa: E402
+from uav_priority_planner.paper.algorithm1 import paper_algorithm1_los  # noqa: E402
 
 #: Subset sizes of the slow methods (their times are extrapolated to --segments).
 STRTREE_SUBSET = 10_000

@@ -1,16 +1,21 @@
 """The figure commands (``uav-planner figure NAME``) and the reproduction report, small sizes."""
 
+import ast
 import dataclasses
+import pathlib
 import re
 
 import matplotlib.image
 import numpy as np
 import pytest
 
-from uav_priority_planner import cli, figures, reproduce
-from uav_priority_planner.core.config import load_config
+from uav_priority_planner import cli
+from uav_priority_planner.core.config import LinkConfig, load_config
+from uav_priority_planner.core.frames import GeodeticOrigin
 from uav_priority_planner.core.maps import write_cuboid_json
+from uav_priority_planner.core.plan import Plan, PlannedUser
 from uav_priority_planner.core.synthetic import synthetic_downtown
+from uav_priority_planner.paper import figures, options, reproduce, scenes
 
 #: Resolution of the test figures [pixels per inch] (small: fast).
 DPI = 40
@@ -47,7 +52,36 @@ def test_parser_knows_every_figure():
     parser = cli._parser()
     sub = next(a for a in parser._actions if a.dest == 'command')
     name = next(a for a in sub.choices['figure']._actions if a.dest == 'name')
-    assert tuple(name.choices) == figures.FIGURES
+    assert tuple(name.choices) == options.FIGURES
+
+
+def test_no_module_of_the_package_imports_the_cli():
+    package = pathlib.Path(cli.__file__).resolve().parent
+    importers = []
+    for path in sorted(package.rglob('*.py')):
+        parts = ['uav_priority_planner', *path.relative_to(package).with_suffix('').parts]
+        for node in ast.walk(ast.parse(path.read_text(encoding='utf-8'))):
+            if isinstance(node, ast.ImportFrom):
+                base = '.'.join(parts[:-node.level] + [node.module or ''] if node.level
+                                else [node.module]).rstrip('.')
+                names = [base] + [f'{base}.{a.name}' for a in node.names]
+            elif isinstance(node, ast.Import):
+                names = [a.name for a in node.names]
+            else:
+                continue
+            if any(n == 'uav_priority_planner.cli' or n.startswith('uav_priority_planner.cli.')
+                   for n in names):
+                importers.append(str(path.relative_to(package)))
+    assert importers == []
+
+
+def test_make_figures_runs_each_figure_without_the_cli(tmp_path, capsys):
+    assert figures.main(['--only', 'simplify_synthetic', '--dpi', str(DPI), '--out-dir',
+                         str(tmp_path)]) == 0
+    _read_png(tmp_path / 'simplify_synthetic.png', 'simplify')
+    text = capsys.readouterr().out
+    assert f'uav-planner figure simplify --map synthetic --dpi {DPI} --out ' in text
+    assert 'simplify: cuboids 3150 -> ' in text
 
 
 def test_city_on_helsinki(tmp_path, capsys):
@@ -60,31 +94,28 @@ def test_city_on_helsinki(tmp_path, capsys):
 
 def test_city_plan_marks_stops_and_en_route(small_map, tmp_path):
     config = load_config(None, {'planner.iterations': 2, 'planner.time_limit_s': 5.0})
-    obstacle_map = figures.load_figure_map(small_map, config)
+    obstacle_map = scenes.load_figure_map(small_map, config)
     out = tmp_path / 'city.png'
     plan = figures.city_figure(obstacle_map, config, out, n_users=5, seed=1, dpi=DPI)
     _read_png(out, 'city')
-    flight = figures.Flight.from_plan(plan)
-    assert [u.user_id for u in flight.users] == [u.user_id for u in plan.users]
-    assert sum(u.service_xyz_m is not None for u in flight.users) == sum(
-        u.served for u in plan.users)
     # The path through the stops alone takes the mission time, and en-route users are served
     # on it when the UAV passes.
-    assert flight.stops_only_time_s(plan.speed_mps) == pytest.approx(plan.mission_time_s,
-                                                                     abs=1e-6)
-    off_m, late_s = flight.en_route_offsets(plan.speed_mps)
+    assert scenes.stops_only_time_s(plan) == pytest.approx(plan.mission_time_s, abs=1e-6)
+    off_m, late_s = scenes.en_route_offsets(plan)
     assert off_m < 1e-6 and late_s < 1e-6
 
 
 def test_en_route_offsets_measure_a_detour():
     station = (0.0, 0.0, 10.0)
-    users = (figures.FlightUser('a', 1.0, (100.0, 0.0, 0.0), (100.0, 0.0, 50.0), False, 22.0),
-             figures.FlightUser('b', 0.1, (50.0, 5.0, 0.0), (50.0, 3.0, 50.0), True, 12.0))
-    flight = figures.Flight(station, 50.0, np.zeros((0, 3)), users, 48.0, 0.0, True, 'x', 2.0)
-    path = flight.stops_path_m()
+    users = (PlannedUser('a', 1.0, (100.0, 0.0, 0.0), 500.0, True, 22.0, (100.0, 0.0, 50.0)),
+             PlannedUser('b', 0.1, (50.0, 5.0, 0.0), 300.0, True, 12.0, (50.0, 3.0, 50.0),
+                         en_route=True))
+    plan = Plan(GeodeticOrigin(60.0, 25.0), 50.0, 10.0, 1800.0, 2.0, station, LinkConfig(),
+                (), users, 0.0, 48.0, True, 'x')
+    path = scenes.stops_path_m(plan)
     assert np.allclose(path, [station, (0, 0, 50), (100, 0, 50), (0, 0, 50), station])
-    assert flight.stops_only_time_s(10.0) == pytest.approx(28.0)
-    off_m, late_s = flight.en_route_offsets(10.0)
+    assert scenes.stops_only_time_s(plan) == pytest.approx(28.0)
+    off_m, late_s = scenes.en_route_offsets(plan)
     assert off_m == pytest.approx(3.0)
     # Passing (50, 0, 50) at 4 s climb + 5 s: served at 12 s is 3 s late.
     assert late_s == pytest.approx(3.0)
@@ -103,7 +134,7 @@ def test_regions_deterministic(small_map, tmp_path):
 
 def test_regions_data_match_service_region(small_map):
     config = load_config(None)
-    obstacle_map = figures.load_figure_map(small_map, config)
+    obstacle_map = scenes.load_figure_map(small_map, config)
     users, regions, altitude = figures.regions_data(obstacle_map, config, 3, 0)
     assert altitude == pytest.approx(obstacle_map.tallest_m() + 10.0)
     assert [r.user_id for r in regions] == [u.user_id for u in users]
@@ -118,15 +149,16 @@ def test_tradeoff(small_map, tmp_path):
 
 def test_tradeoff_data(small_map):
     config = load_config(None)
-    obstacle_map = figures.load_figure_map(small_map, config)
-    data = figures.tradeoff_data(obstacle_map, config, 5, (0, 1), ('alg6', 'default'),
-                                 {'alg6': 10, 'default': 2})
+    obstacle_map = scenes.load_figure_map(small_map, config)
+    data = scenes.tradeoff_data(obstacle_map, config, 5, (0, 1), ('alg6', 'default'),
+                                {'alg6': 10, 'default': 2})
     for m in ('alg6', 'default'):
         assert data.mission_s[m].shape == (2, 3)
         assert np.all(data.mission_s[m] > 0)
         assert np.all(data.objective[m] > 0)
-    assert [f.iw for f in data.flights] == list(figures.TRADEOFF_IWS)
-    first = data.flights[0]
+    assert [p.iw for p in data.plans] == list(scenes.TRADEOFF_IWS)
+    assert {(p.method, p.seed) for p in data.plans} == {('alg6', 0)}
+    first = data.plans[0]
     assert first.mission_time_s == data.mission_s['alg6'][0, 0]
     # The labels RN (en route) and HPN (stops) count what the runs reported.
     assert sum(u.en_route for u in first.users) == data.en_route['alg6'][0, 0]
@@ -140,9 +172,9 @@ def test_convergence(small_map, tmp_path):
 
 def test_convergence_traces(small_map):
     config = load_config(None)
-    obstacle_map = figures.load_figure_map(small_map, config)
-    data = figures.convergence_data(obstacle_map, config, 4, (0, 1), ('alg5', 'default'),
-                                    0.3)
+    obstacle_map = scenes.load_figure_map(small_map, config)
+    data = scenes.convergence_data(obstacle_map, config, 4, (0, 1), ('alg5', 'default'),
+                                   0.3)
     ref = data.best_known()
     for m in data.methods:
         for i, trace in enumerate(data.traces[m]):
@@ -166,9 +198,9 @@ def test_simplify(small_map, tmp_path, capsys):
 
 def test_synthetic_map_keyword():
     config = load_config(None)
-    m = figures.load_figure_map(figures.SYNTHETIC, config)
+    m = scenes.load_figure_map(scenes.SYNTHETIC, config)
     assert len(m.cuboids) == 3150
-    assert figures.map_label(m) == 'synthetic downtown'
+    assert scenes.map_label(m) == 'synthetic downtown'
 
 
 def test_bad_sizes_are_refused(small_map, tmp_path, capsys):
@@ -180,7 +212,7 @@ def test_bad_sizes_are_refused(small_map, tmp_path, capsys):
 
 
 def test_quartiles_treat_inf_as_largest():
-    med, lo, hi = figures.quartiles(np.array([[1.0, np.inf], [3.0, np.inf], [np.inf, 2.0]]))
+    med, lo, hi = scenes.quartiles(np.array([[1.0, np.inf], [3.0, np.inf], [np.inf, 2.0]]))
     assert med[0] == 3.0 and np.isinf(med[1])
     assert lo[0] == 2.0 and hi[0] == np.inf
 
@@ -243,7 +275,7 @@ def test_progress_bar_only_on_a_terminal_outside_ci(monkeypatch, stdout_tty, ci,
         monkeypatch.delenv('CI', raising=False)
     else:
         monkeypatch.setenv('CI', ci)
-    assert figures.progress_enabled() is shown
-    with figures.progress_bar(3, 'x') as bar:
+    assert scenes.progress_enabled() is shown
+    with scenes.progress_bar(3, 'x') as bar:
         bar.update(3)
         assert bar.disable is (not shown)

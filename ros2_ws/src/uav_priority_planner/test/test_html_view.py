@@ -11,7 +11,7 @@ from uav_priority_planner import cli
 from uav_priority_planner.core.maps.cuboid_json import write_cuboid_json
 from uav_priority_planner.core.obstacles import CuboidSet
 from uav_priority_planner.core.planning import plan_mission
-from uav_priority_planner.html_view import box_mesh, plan_figure, write_plan_html
+from uav_priority_planner.view.html3d import box_mesh, plan_figure, write_plan_html
 
 
 @pytest.fixture(scope='module')

@@ -9,8 +9,8 @@ import shapely
 
 from uav_priority_planner.core.errors import InvalidInputError
 from uav_priority_planner.core.geometry.los import LosIndex
-from uav_priority_planner.core.geometry.paper_los import paper_algorithm1_los
 from uav_priority_planner.core.obstacles import CuboidSet
+from uav_priority_planner.paper.algorithm1 import paper_algorithm1_los
 
 
 def box(x0, y0, x1, y1, top, base=0.0, yaw=0.0):

@@ -27,8 +27,8 @@ import numpy as np
 
 from uav_priority_planner.core.constants import LOS_TOLERANCE_M
 from uav_priority_planner.core.geometry.los import BACKENDS, LosIndex
-from uav_priority_planner.core.geometry.paper_los import paper_algorithm1_los
 from uav_priority_planner.core.obstacles import CuboidSet
+from uav_priority_planner.paper.algorithm1 import paper_algorithm1_los
 
 TOL = LOS_TOLERANCE_M
 SETTINGS = settings(derandomize=True, deadline=None, max_examples=200)

@@ -28,6 +28,7 @@ from .core.maps import default_map_path, load_map
 from .core.plan import plan_summary
 from .core.planning import plan_mission
 from .core.users_io import read_users
+from .paper.options import add_figure_arguments
 
 
 def _origin_arg(text: str) -> GeodeticOrigin:
@@ -53,9 +54,7 @@ def _add_map_args(p: argparse.ArgumentParser) -> None:
 
 def _load_map(ns, config):
     """Load the map of ``ns`` in the frame fixed by --origin, else the config's, else centre."""
-    origin = ns.origin
-    if origin is None and config.origin.lat_deg is not None:
-        origin = GeodeticOrigin(config.origin.lat_deg, config.origin.lon_deg, config.origin.alt_m)
+    origin = ns.origin if ns.origin is not None else config.origin.geodetic()
     obstacle_map = load_map(ns.map or default_map_path(), config.buildings, origin)
     o = obstacle_map.origin
     cover = obstacle_map.cover_stats
@@ -80,7 +79,7 @@ def _cmd_plan(ns) -> int:
         return 1
     result.plan.write_json(ns.out)
     if ns.figure:
-        from .viz import plot_plan
+        from .view.png import plot_plan
         plot_plan(result.plan, obstacle_map, result.areas, ns.figure)
     print(plan_summary(result.plan))
     print(f'wrote {ns.out} in {time.monotonic() - t0:.1f} s')
@@ -243,7 +242,7 @@ def _cmd_upload(ns) -> int:
 
 def _cmd_view(ns) -> int:
     from .core.config import load_config
-    from .html_view import write_plan_html
+    from .view.html3d import write_plan_html
     plan = _read_plan(ns.plan)
     config = load_config(ns.config)
     # The map in the plan's own frame, so that both line up.
@@ -256,7 +255,7 @@ def _cmd_view(ns) -> int:
 
 
 def _cmd_figure(ns) -> int:
-    from .figures import run_figure
+    from .paper.figures import run_figure
     return run_figure(ns)
 
 
@@ -333,28 +332,10 @@ def _parser() -> argparse.ArgumentParser:
     v.add_argument('--out', required=True, help='HTML file to write')
     v.add_argument('--cdn', action='store_true',
                    help='load plotly.js from its CDN (small file) instead of embedding it')
-    g = sub.add_parser('figure', help="the paper's figures as PNG (see figures.py); --map "
-                       'synthetic: the synthetic downtown')
-    g.add_argument('name', choices=('city', 'regions', 'tradeoff', 'convergence', 'simplify'))
+    g = sub.add_parser('figure', help="the paper's figures as PNG (see paper/figures.py); "
+                       '--map synthetic: the synthetic downtown')
     _add_map_args(g)
-    g.add_argument('--seed', type=int, default=0, help='seed of users and runs (default 0)')
-    g.add_argument('--n-users', type=int, help='users (default 14/7/12/10 as in the paper)')
-    g.add_argument('--users', help='users file instead of random users (city, regions)')
-    g.add_argument('--seeds', type=int, help='seeded instances (tradeoff, convergence; 5)')
-    g.add_argument('--out', help='PNG to write (default NAME.png)')
-    g.add_argument('--dpi', type=int, help='pixels per inch (default 100)')
-    g.add_argument('--method', help='optimizer (city: config; tradeoff: alg6; convergence: '
-                   'ga, alg5, alg6 and default)')
-    g.add_argument('--iw', type=float, help='priority exponent I_w (city, convergence: 2)')
-    g.add_argument('--altitude-m', type=float, help='flight altitude [m] (default: tallest '
-                   'obstacle + 10 m)')
-    g.add_argument('--time-limit-s', type=float,
-                   help='bound of a run [s] (city: config; tradeoff 60; convergence budget 10)')
-    g.add_argument('--iterations', type=int, help='iterations or restarts of a run (city: '
-                   'config; tradeoff 200)')
-    g.add_argument('--height-tolerance-m', type=float, default=5.0, help='simplify [m]')
-    g.add_argument('--gap-m', type=float, default=0.0, help='simplify [m]')
-    g.add_argument('--max-area-growth', type=float, help='simplify [-]')
+    add_figure_arguments(g)
     sub.add_parser('vehicle', help='a MAVSDK vehicle that receives missions (see --help)',
                    add_help=False)
     d = sub.add_parser('demo', help='the whole pipeline through ROS on the embedded map')

@@ -64,7 +64,7 @@ def run_demo(out_dir: str, n_users: int = 12, seed: int = 0) -> int:
     los = LosIndex(obstacle_map.cuboids)
     areas = [service_area_grid(u, config.link, plan.altitude_m, config.service_area.grid_spacing_m,
                                los) for u in users]
-    from .viz import plot_plan
+    from .view.png import plot_plan
     plot_plan(plan, obstacle_map, areas, out / 'plan.png')
     print('[demo] summary')
     print(plan_summary(plan))

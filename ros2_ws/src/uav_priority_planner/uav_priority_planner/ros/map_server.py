@@ -10,7 +10,6 @@ from .node_main import run_node
 from .params import config_from_node, declare_config
 from .qos import LATCHED
 from ..core.config import Config
-from ..core.frames import GeodeticOrigin
 from ..core.maps import default_map_path, load_map
 
 
@@ -37,10 +36,7 @@ class MapServer(Node):
         names = declare_config(self, config, ['buildings', 'origin'], read_only=True)
         cfg = config_from_node(self, names, config)
         path = self.get_parameter('map_file').value or str(default_map_path())
-        origin = None
-        if cfg.origin.lat_deg is not None:
-            origin = GeodeticOrigin(cfg.origin.lat_deg, cfg.origin.lon_deg, cfg.origin.alt_m)
-        self.obstacle_map = load_map(path, cfg.buildings, origin)
+        self.obstacle_map = load_map(path, cfg.buildings, cfg.origin.geodetic())
         self._pub = self.create_publisher(ObstacleMapMsg, 'obstacles', LATCHED)
         self._pub.publish(obstacle_map_to_msg(self.obstacle_map, self.get_clock().now().to_msg()))
         cover = self.obstacle_map.cover_stats

@@ -24,16 +24,19 @@ centre; the altitude the configured one, else the tallest obstacle + 10 m (260 m
 synthetic downtown, as in the paper). Every figure is the same for the same inputs and seed,
 except ``convergence``, whose x axis is wall-clock time, and runs stopped by a time limit.
 Each PNG is ``FIGSIZE_IN[name]`` inches at ``dpi`` (default 100) pixels per inch.
+
+The maps, instances and runs come from :mod:`paper.scenes` (shared with
+:mod:`paper.reproduce`), the command's options from :mod:`paper.options`;
+``python -m uav_priority_planner.paper.figures`` (``make figures``) writes the standard set
+(:func:`main`).
 """
 
+import argparse
 import dataclasses
-from dataclasses import dataclass
-import math
-import os
 import pathlib
 import sys
 import time
-from typing import Callable, Dict, List, Optional, Sequence, Union
+from typing import Optional, Sequence
 
 import matplotlib
 
@@ -47,31 +50,24 @@ import matplotlib.pyplot as plt  # noqa: E402
 from mpl_toolkits.mplot3d.art3d import Poly3DCollection  # noqa: E402
 import numpy as np  # noqa: E402
 import shapely  # noqa: E402
-from tqdm import tqdm  # noqa: E402
 
-from .core.config import Config, load_config  # noqa: E402
-from .core.errors import InvalidInputError  # noqa: E402
-from .core.frames import GeodeticOrigin  # noqa: E402
-from .core.geometry.los import LosIndex  # noqa: E402
-from .core.link import d_max_m  # noqa: E402
-from .core.maps import default_map_path, load_map  # noqa: E402
-from .core.obstacles import CuboidSet, ObstacleMap  # noqa: E402
-from .core.optimize.anytime import Progress  # noqa: E402
-from .core.optimize.problem import Problem, Vehicle  # noqa: E402
-from .core.optimize.solve import solve  # noqa: E402
-from .core.optimize.tour import SolveResult  # noqa: E402
-from .core.plan import Plan  # noqa: E402
-from .core.planning import plan_mission, resolve_altitude, vehicle_of  # noqa: E402
-from .core.regions import service_region, ServiceRegion  # noqa: E402
-from .core.scenario import random_users, roof_station_xy  # noqa: E402
-from .core.service_area import service_area_grid  # noqa: E402
-from .core.simplify import simplify, SimplifyReport  # noqa: E402
-from .core.synthetic import synthetic_downtown  # noqa: E402
-from .core.users import GroundUser  # noqa: E402
-from .core.users_io import read_users  # noqa: E402
+from .options import add_figure_arguments, FIGURES  # noqa: E402
+from .scenes import (convergence_data, CONVERGENCE_METHODS, ConvergenceData,  # noqa: E402
+                     load_figure_map, map_label, METHOD_LABELS, progress_bar, quartiles,
+                     SYNTHETIC, tradeoff_data, TradeoffData, with_roof_station)
+from ..core.config import Config, load_config  # noqa: E402
+from ..core.errors import InvalidInputError, PlannerError  # noqa: E402
+from ..core.link import d_max_m  # noqa: E402
+from ..core.obstacles import CuboidSet, ObstacleMap  # noqa: E402
+from ..core.optimize.anytime import Progress  # noqa: E402
+from ..core.plan import Plan  # noqa: E402
+from ..core.planning import plan_mission, resolve_altitude  # noqa: E402
+from ..core.regions import service_region, ServiceRegion  # noqa: E402
+from ..core.scenario import random_users  # noqa: E402
+from ..core.simplify import simplify, SimplifyReport  # noqa: E402
+from ..core.users import GroundUser  # noqa: E402
+from ..core.users_io import read_users  # noqa: E402
 
-#: Names of the figures, in the order of the module docstring.
-FIGURES = ('city', 'regions', 'tradeoff', 'convergence', 'simplify')
 #: Size of each figure [in]; the PNG has FIGSIZE_IN * dpi pixels.
 FIGSIZE_IN = {'city': (16.0, 8.0), 'regions': (16.0, 8.0), 'tradeoff': (12.0, 10.0),
               'convergence': (14.0, 6.0), 'simplify': (16.0, 14.0)}
@@ -79,289 +75,17 @@ FIGSIZE_IN = {'city': (16.0, 8.0), 'regions': (16.0, 8.0), 'tradeoff': (12.0, 10
 DEFAULT_DPI = 100
 #: Users of each figure when --n-users is not given (the paper's numbers).
 DEFAULT_USERS = {'city': 14, 'regions': 7, 'tradeoff': 12, 'convergence': 10, 'simplify': 0}
-#: The --map value that selects :func:`core.synthetic.synthetic_downtown`.
-SYNTHETIC = 'synthetic'
-#: The methods compared in the convergence figure: Algorithms 4, 5, 6 and the default.
-CONVERGENCE_METHODS = ('ga', 'alg5', 'alg6', 'default')
-#: Legend labels of the methods.
-METHOD_LABELS = {'ga': 'Alg. 4 (GA)', 'alg5': 'Alg. 5', 'alg6': 'Alg. 6',
-                 'default': 'default (ours)', 'exact': 'exact'}
 #: Line colours of the methods.
 METHOD_COLORS = {'ga': 'tab:purple', 'alg5': 'tab:orange', 'alg6': 'tab:blue',
                  'default': 'tab:green', 'exact': 'tab:gray'}
-#: The priority exponents of the trade-off figure (the paper's Fig. cf).
-TRADEOFF_IWS = (0.0, 2.0, 4.0)
 #: Colour map of the users' priorities.
 PRIORITY_CMAP = 'plasma'
-#: Iterations (Alg. 5/6) or generations (GA) when only the time limit should stop a run.
-UNBOUNDED_ITERATIONS = 10_000_000
-
-
-def quartiles(values) -> tuple:
-    """
-    Return the (median, 25th, 75th percentile) over axis 0, inf counting as the largest.
-
-    Entries whose percentile falls on an inf are inf (e.g. before a method's first tour).
-    """
-    v = np.asarray(values, dtype=float)
-    big = np.finfo(float).max
-    out = [np.percentile(np.where(np.isfinite(v), v, big), q, axis=0) for q in (50, 25, 75)]
-    return tuple(np.where(o > 1e300, np.inf, o) for o in out)
 
 
 def figure_size_px(name: str, dpi: int = DEFAULT_DPI) -> tuple:
     """Return the (width, height) in pixels of figure ``name`` written at ``dpi``."""
     w_in, h_in = FIGSIZE_IN[name]
     return int(round(w_in * dpi)), int(round(h_in * dpi))
-
-
-def progress_enabled() -> bool:
-    """Return True when progress bars should show: stdout and stderr are terminals, no CI."""
-    if os.environ.get('CI'):
-        return False
-    return sys.stdout.isatty() and sys.stderr.isatty()
-
-
-def progress_bar(total: int, desc: str) -> tqdm:
-    """Return a tqdm bar on stderr, disabled unless :func:`progress_enabled`."""
-    return tqdm(total=total, desc=desc, disable=not progress_enabled(), leave=False,
-                file=sys.stderr, dynamic_ncols=True)
-
-
-# ----------------------------------------------------------------------------------------
-# Inputs: map, config, users, instances.
-
-
-def load_figure_map(map_arg: Optional[str], config: Config,
-                    origin: Optional[GeodeticOrigin] = None) -> ObstacleMap:
-    """
-    Return the map of ``map_arg``: None for Helsinki, ``'synthetic'`` or a map file.
-
-    ``origin`` (else the config's) fixes the local frame of a map file; the synthetic
-    downtown has its own (West Bay, Doha).
-    """
-    if map_arg == SYNTHETIC:
-        if origin is not None:
-            raise InvalidInputError('--origin does not apply to the synthetic downtown '
-                                    '(its frame is fixed)')
-        return synthetic_downtown()
-    if origin is None and config.origin.lat_deg is not None:
-        origin = GeodeticOrigin(config.origin.lat_deg, config.origin.lon_deg,
-                                config.origin.alt_m)
-    return load_map(map_arg or default_map_path(), config.buildings, origin)
-
-
-def map_label(obstacle_map: ObstacleMap) -> str:
-    """Return a short name of the map for titles (file name, or the synthetic's name)."""
-    source = str(obstacle_map.source)
-    if source.startswith('synthetic_downtown'):
-        return 'synthetic downtown'
-    return pathlib.Path(source).name or source
-
-
-def with_roof_station(config: Config, obstacle_map: ObstacleMap) -> Config:
-    """Return ``config`` with the station on the roof nearest the map centre, unless set."""
-    st = config.station
-    if st.lat_deg is not None or st.x_m is not None:
-        return config
-    sx, sy = roof_station_xy(obstacle_map)
-    return dataclasses.replace(config, station=dataclasses.replace(st, x_m=sx, y_m=sy))
-
-
-@dataclass(frozen=True)
-class Instance:
-    """
-    One planning instance: map, users and their service areas, station, altitude, config.
-
-    ``areas`` holds every user's area (empty ones included); ``servable`` the non-empty ones,
-    which the optimizers plan over.
-    """
-
-    obstacle_map: ObstacleMap
-    los: LosIndex
-    users: tuple
-    areas: tuple
-    vehicle: Vehicle
-    config: Config
-    seed: int
-
-    @property
-    def servable(self) -> list:
-        """Return the users' non-empty service areas."""
-        return [a for a in self.areas if not a.empty]
-
-    @property
-    def station_m(self) -> np.ndarray:
-        """Return the station (3,) [m]."""
-        return np.asarray(self.vehicle.station_m)
-
-    @property
-    def altitude_m(self) -> float:
-        """Return the flight altitude [m]."""
-        return self.vehicle.altitude_m
-
-    def problem(self, iw: float) -> Problem:
-        """Return the optimization problem over the servable users with exponent ``iw``."""
-        return Problem(self.servable, self.vehicle, iw, self.los)
-
-
-def make_instance(obstacle_map: ObstacleMap, config: Config, n_users: int, seed: int,
-                  los: Optional[LosIndex] = None,
-                  users: Optional[Sequence[GroundUser]] = None) -> Instance:
-    """
-    Return a seeded instance: ``n_users`` random users (or ``users``) and their areas.
-
-    The station and altitude come from the config (:func:`with_roof_station` first), the
-    service areas from Algorithm 3's grid over the exact regions (config grid spacing).
-    """
-    config = with_roof_station(config, obstacle_map)
-    los = los if los is not None else LosIndex(obstacle_map.cuboids)
-    users = tuple(users) if users is not None else tuple(
-        random_users(obstacle_map, n_users, seed))
-    vehicle = vehicle_of(config, obstacle_map)
-    spacing = config.service_area.grid_spacing_m
-    areas = tuple(service_area_grid(u, config.link, vehicle.altitude_m, spacing, los)
-                  for u in users)
-    return Instance(obstacle_map, los, users, areas, vehicle, config, seed)
-
-
-def run_solver(inst: Instance, method: str, iw: float, seed: int, time_limit_s: float,
-               iterations: Optional[int] = None,
-               on_progress: Optional[Callable] = None) -> SolveResult:
-    """
-    Run ``method`` on the instance through :func:`core.optimize.solve.solve`.
-
-    ``iterations`` sets the Alg. 5/6 iterations, the default's restarts and the GA's
-    generations (None: the config's; ``UNBOUNDED_ITERATIONS``: only the time limit stops).
-    """
-    settings = dataclasses.replace(inst.config.planner, method=method, iw=float(iw),
-                                   seed=int(seed), time_limit_s=float(time_limit_s))
-    if iterations is not None:
-        settings = dataclasses.replace(settings, iterations=int(iterations),
-                                       ga=dataclasses.replace(settings.ga,
-                                                              generations=int(iterations)))
-    return solve(inst.problem(iw), settings, on_progress)
-
-
-# ----------------------------------------------------------------------------------------
-# A flight, from a plan or a tour, for drawing.
-
-
-@dataclass(frozen=True)
-class FlightUser:
-    """
-    A user as drawn: position [m], priority, and where and when it is served.
-
-    ``service_xyz_m`` and ``t_s`` are None when the user is not served.
-    """
-
-    user_id: str
-    w: float
-    position_m: tuple
-    service_xyz_m: Optional[tuple]
-    en_route: bool
-    t_s: Optional[float] = None
-
-
-@dataclass(frozen=True)
-class Flight:
-    """
-    A flight as drawn: the 3D path from the station and back, the users, the figures of merit.
-
-    ``path_m`` (k, 3) runs from the station on its roof, up to the flight altitude, through
-    the stops (and, for a plan, the en-route service points), back above the station and
-    down [m].
-    """
-
-    station_m: tuple
-    altitude_m: float
-    path_m: np.ndarray
-    users: tuple
-    mission_time_s: float
-    objective: float
-    feasible: bool
-    method: str
-    iw: float
-
-    @classmethod
-    def from_plan(cls, plan: Plan) -> 'Flight':
-        """Return the flight of a plan (:func:`core.planning.plan_mission`)."""
-        path = np.array([[w.x_m, w.y_m, w.z_m] for w in plan.waypoints])
-        users = tuple(FlightUser(u.user_id, u.w, tuple(u.position_m),
-                                 tuple(u.service_xyz_m) if u.served else None,
-                                 bool(u.en_route), u.t_s if u.served else None)
-                      for u in plan.users)
-        return cls(tuple(plan.station_m), plan.altitude_m, path, users, plan.mission_time_s,
-                   plan.objective, plan.feasible, plan.method, plan.iw)
-
-    @classmethod
-    def from_result(cls, inst: Instance, result: SolveResult, iw: float) -> 'Flight':
-        """Return the flight of a :func:`run_solver` result on ``inst`` (its tour is set)."""
-        tour = result.tour
-        station = tuple(map(float, inst.station_m))
-        path = np.vstack([[station], tour.path_m, [station]])
-        index = {id(a): k for k, a in enumerate(inst.servable)}
-        users = []
-        for area in inst.areas:
-            k = index.get(id(area))
-            served = k is not None and k in tour.service
-            u = area.user
-            t, xyz, en_route = tour.service[k] if served else (None, None, False)
-            users.append(FlightUser(u.user_id, u.w, (u.x_m, u.y_m, u.z_m),
-                                    tuple(xyz) if served else None, bool(en_route), t))
-        return cls(station, inst.altitude_m, path, tuple(users), tour.mission_time_s,
-                   tour.objective, result.feasible, result.method, iw)
-
-    def stops_path_m(self) -> np.ndarray:
-        """
-        Return the path through the stops alone (k, 3) [m].
-
-        Station, up to the flight altitude, the service points of the users served at a
-        stop in order of service, back above the station, down: the flight without the
-        en-route service points.
-        """
-        st = np.asarray(self.station_m, dtype=float)
-        above = np.array([st[0], st[1], self.altitude_m])
-        stops = sorted((u.t_s, u.service_xyz_m) for u in self.users
-                       if u.service_xyz_m is not None and not u.en_route)
-        return np.vstack([st, above, *[np.asarray(p) for _, p in stops], above, st])
-
-    def stops_only_time_s(self, speed_mps: float) -> float:
-        """
-        Return the flight time [s] of :meth:`stops_path_m` at ``speed_mps``.
-
-        ``mission_time_s`` minus this is the time that serving users en route adds.
-        """
-        path = self.stops_path_m()
-        return float(np.linalg.norm(np.diff(path, axis=0), axis=1).sum()) / speed_mps
-
-    def en_route_offsets(self, speed_mps: float) -> tuple:
-        """
-        Return (largest distance [m], largest time error [s]) of the en-route services.
-
-        The distance is that of each en-route service point from :meth:`stops_path_m`; the
-        time error compares its service time with the time the UAV passes its nearest
-        point on that path at ``speed_mps``. Both are 0 for a flight without en-route users.
-        """
-        path = self.stops_path_m()
-        a, b = path[:-1], path[1:]
-        seg = b - a
-        length = np.linalg.norm(seg, axis=1)
-        arc0 = np.concatenate([[0.0], np.cumsum(length)])[:-1]
-        dist_max = time_max = 0.0
-        for u in self.users:
-            if u.service_xyz_m is None or not u.en_route:
-                continue
-            p = np.asarray(u.service_xyz_m, dtype=float)
-            f = np.clip(np.einsum('ij,ij->i', p - a, seg) / np.maximum(length ** 2, 1e-300),
-                        0.0, 1.0)
-            d = np.linalg.norm(a + f[:, None] * seg - p, axis=1)
-            # Where the path passes the point more than once, the pass nearest in time.
-            near = d <= d.min() + 1e-6
-            passed_s = (arc0 + f * length) / speed_mps
-            dist_max = max(dist_max, float(d.min()))
-            time_max = max(time_max, float(np.abs(passed_s[near] - float(u.t_s)).min()))
-        return dist_max, time_max
 
 
 # ----------------------------------------------------------------------------------------
@@ -460,15 +184,20 @@ def _two_panels(fig) -> tuple:
     return ax3, ax2, cax
 
 
-def draw_flight_3d(ax, flight: Flight) -> None:
+def path_m(plan: Plan) -> np.ndarray:
+    """Return the flight path of a plan (k, 3): its waypoints, station to station [m]."""
+    return np.array([[w.x_m, w.y_m, w.z_m] for w in plan.waypoints])
+
+
+def draw_plan_3d(ax, plan: Plan) -> None:
     """Draw the path (dashed), users by priority, station, stops and en-route services."""
-    p = flight.path_m
+    p = path_m(plan)
     ax.plot(p[:, 0], p[:, 1], p[:, 2], '--', color='tab:blue', lw=1.4)
-    pos = np.array([u.position_m for u in flight.users])
+    pos = np.array([u.position_m for u in plan.users])
     ax.scatter(pos[:, 0], pos[:, 1], pos[:, 2], s=40, c=_priority_colors(
-        [u.w for u in flight.users]), edgecolors='k', depthshade=False)
-    for u in flight.users:
-        if u.service_xyz_m is None:
+        [u.w for u in plan.users]), edgecolors='k', depthshade=False)
+    for u in plan.users:
+        if not u.served:
             ax.scatter(*u.position_m, marker='x', s=60, color='k', depthshade=False)
             continue
         sx = u.service_xyz_m
@@ -477,22 +206,22 @@ def draw_flight_3d(ax, flight: Flight) -> None:
                 ':', color=color, lw=0.7)
         ax.scatter(*sx, marker='s' if u.en_route else 'o', s=55, facecolors='none',
                    edgecolors=color, linewidths=1.6, depthshade=False)
-    ax.scatter(*flight.station_m, marker='*', s=220, color='k', depthshade=False)
+    ax.scatter(*plan.station_m, marker='*', s=220, color='k', depthshade=False)
 
 
-def draw_flight_top(ax, flight: Flight, paper_labels: bool = False) -> None:
+def draw_plan_top(ax, plan: Plan, paper_labels: bool = False) -> None:
     """
-    Draw a flight from above.
+    Draw a plan's flight from above.
 
     With ``paper_labels`` the nodes carry the paper's labels: CS (charging station), HPN
     (served at a stop) and RN (removed from the ordering, served en route); else their ids.
     """
-    p = flight.path_m
+    p = path_m(plan)
     ax.plot(p[:, 0], p[:, 1], '--', color='tab:blue', lw=1.3, zorder=3)
-    for u in flight.users:
+    for u in plan.users:
         ax.scatter(u.position_m[0], u.position_m[1], s=45, color=_priority_colors([u.w])[0],
                    edgecolors='k', zorder=5)
-        if u.service_xyz_m is None:
+        if not u.served:
             label = 'unserved'
         else:
             color = 'tab:green' if u.en_route else 'tab:red'
@@ -502,20 +231,20 @@ def draw_flight_top(ax, flight: Flight, paper_labels: bool = False) -> None:
             ax.scatter(sx[0], sx[1], marker='s' if u.en_route else 'o', s=50,
                        facecolors='none', edgecolors=color, linewidths=1.5, zorder=4)
             label = ('RN' if u.en_route else 'HPN') if paper_labels else u.user_id
-        if paper_labels or u.service_xyz_m is None:
+        if paper_labels or not u.served:
             label = f'{label} ({u.w:.2f})' if paper_labels else f'{u.user_id} {label}'
         ax.annotate(label, u.position_m[:2], fontsize=6.5, xytext=(3, 3),
                     textcoords='offset points', zorder=6)
-    ax.scatter(flight.station_m[0], flight.station_m[1], marker='*', s=200, color='k',
+    ax.scatter(plan.station_m[0], plan.station_m[1], marker='*', s=200, color='k',
                zorder=6)
-    ax.annotate('CS', flight.station_m[:2], fontsize=8, fontweight='bold', xytext=(5, -10),
+    ax.annotate('CS', plan.station_m[:2], fontsize=8, fontweight='bold', xytext=(5, -10),
                 textcoords='offset points', zorder=6)
     ax.set_aspect('equal')
     ax.set_xlabel('east [m]')
     ax.set_ylabel('north [m]')
 
 
-def _flight_legend() -> list:
+def _plan_legend() -> list:
     return [Line2D([], [], ls='--', color='tab:blue', label='flight path'),
             Line2D([], [], ls='', marker='*', ms=12, color='k', label='CS: charging station'),
             Line2D([], [], ls='', marker='o', mfc='none', mec='tab:red', mew=1.5,
@@ -533,39 +262,39 @@ def _save(fig, out_path, dpi: int) -> pathlib.Path:
     return out
 
 
-def served_summary(flight: Flight) -> str:
+def served_summary(plan: Plan) -> str:
     """Return 'k/n users served (e en route), trajectory time ..., objective ...'."""
-    served = sum(u.service_xyz_m is not None for u in flight.users)
-    en_route = sum(u.service_xyz_m is not None and u.en_route for u in flight.users)
-    return (f'{served}/{len(flight.users)} users served ({en_route} en route), trajectory '
-            f'time {flight.mission_time_s:.0f} s, objective {flight.objective:.0f} s'
-            + ('' if flight.feasible else ' (exceeds T_max)'))
+    served = sum(u.served for u in plan.users)
+    en_route = sum(u.served and u.en_route for u in plan.users)
+    return (f'{served}/{len(plan.users)} users served ({en_route} en route), trajectory '
+            f'time {plan.mission_time_s:.0f} s, objective {plan.objective:.0f} s'
+            + ('' if plan.feasible else ' (exceeds T_max)'))
 
 
 # ----------------------------------------------------------------------------------------
 # city (Fig. 1 / sf1)
 
 
-def draw_city(obstacle_map: ObstacleMap, flight: Flight, out_path, title: str = '',
+def draw_city(obstacle_map: ObstacleMap, plan: Plan, out_path, title: str = '',
               dpi: int = DEFAULT_DPI) -> pathlib.Path:
-    """Write the city figure of a flight: 3D view and top view side by side."""
+    """Write the city figure of a plan: 3D view and top view side by side."""
     fig = plt.figure(figsize=FIGSIZE_IN['city'])
     ax3, ax2, cax = _two_panels(fig)
     cub = obstacle_map.cuboids
-    pts = [np.array([u.position_m[:2] for u in flight.users]), flight.path_m[:, :2]]
+    pts = [np.array([u.position_m[:2] for u in plan.users]), path_m(plan)[:, :2]]
     extent = _extent(cub, pts)
     draw_boxes_3d(ax3, cub)
-    draw_flight_3d(ax3, flight)
-    set_3d_view(ax3, extent, flight.altitude_m * 1.05)
+    draw_plan_3d(ax3, plan)
+    set_3d_view(ax3, extent, plan.altitude_m * 1.05)
     draw_footprints(ax2, cub)
-    draw_flight_top(ax2, flight)
+    draw_plan_top(ax2, plan)
     ax2.set_xlim(extent[0], extent[1])
     ax2.set_ylim(extent[2], extent[3])
-    ax2.legend(handles=_flight_legend(), loc='upper left', bbox_to_anchor=(1.02, 1.0),
+    ax2.legend(handles=_plan_legend(), loc='upper left', bbox_to_anchor=(1.02, 1.0),
                fontsize=7.5)
     _priority_colorbar(fig, cax)
-    fig.suptitle(title or f'{map_label(obstacle_map)}: {flight.method}, I_w = {flight.iw:g}, '
-                 f'altitude {flight.altitude_m:.0f} m; {served_summary(flight)}', fontsize=10)
+    fig.suptitle(title or f'{map_label(obstacle_map)}: {plan.method}, I_w = {plan.iw:g}, '
+                 f'altitude {plan.altitude_m:.0f} m; {served_summary(plan)}', fontsize=10)
     return _save(fig, out_path, dpi)
 
 
@@ -621,7 +350,7 @@ def city_figure(obstacle_map: ObstacleMap, config: Config, out_path, n_users: in
     if result.plan is None:
         raise InvalidInputError(f'no plan for the city figure: {result.status}: '
                                 f'{result.message}')
-    draw_city(obstacle_map, Flight.from_plan(result.plan), out_path, dpi=dpi)
+    draw_city(obstacle_map, result.plan, out_path, dpi=dpi)
     return result.plan
 
 
@@ -724,101 +453,26 @@ def draw_regions(obstacle_map: ObstacleMap, users: Sequence[GroundUser],
 # tradeoff (Fig. cf)
 
 
-@dataclass(frozen=True)
-class TradeoffData:
-    """
-    Trajectory times of the trade-off runs.
-
-    ``mission_s[method]`` and ``objective[method]`` are (seeds, iws) arrays [s],
-    ``en_route[method]`` the users served en route, ``feasible[method]`` whether T_max held,
-    ``limited[method]`` whether a run stopped at its time limit; ``flights`` the first seed's
-    flights of the first method, one per I_w; ``iterations[method]`` the iterations (restarts
-    for ``default``) of every run.
-    """
-
-    map_name: str
-    n_users: int
-    seeds: tuple
-    iws: tuple
-    methods: tuple
-    iterations: Dict[str, int]
-    altitude_m: float
-    mission_s: Dict[str, np.ndarray]
-    objective: Dict[str, np.ndarray]
-    en_route: Dict[str, np.ndarray]
-    feasible: Dict[str, np.ndarray]
-    limited: Dict[str, np.ndarray]
-    flights: tuple
-
-    def median_s(self, method: str) -> np.ndarray:
-        """Return the median trajectory time over seeds for each I_w [s]."""
-        return np.median(self.mission_s[method], axis=0)
-
-
-def tradeoff_data(obstacle_map: ObstacleMap, config: Config, n_users: int = 12,
-                  seeds: Sequence[int] = range(5), methods: Sequence[str] = ('alg6',),
-                  iterations: Union[int, Dict[str, int]] = 200, time_limit_s: float = 60.0,
-                  iws: Sequence[float] = TRADEOFF_IWS) -> TradeoffData:
-    """
-    Run every method for every seed and I_w; return the trajectory times.
-
-    Each seed gives one instance (``n_users`` random users, :func:`make_instance`); every
-    method runs ``iterations`` iterations (restarts for ``default``; one number, or one per
-    method) with that seed, bounded by ``time_limit_s`` each.
-    """
-    seeds, iws, methods = tuple(int(s) for s in seeds), tuple(iws), tuple(methods)
-    if not isinstance(iterations, dict):
-        iterations = {m: int(iterations) for m in methods}
-    shape = (len(seeds), len(iws))
-    out = {k: {m: np.zeros(shape, dtype=dt) for m in methods}
-           for k, dt in (('mission', float), ('objective', float), ('en_route', int),
-                         ('feasible', bool), ('limited', bool))}
-    flights = []
-    los = LosIndex(obstacle_map.cuboids)
-    altitude = math.nan
-    with progress_bar(len(seeds) * len(iws) * len(methods), 'tradeoff') as bar:
-        for i, seed in enumerate(seeds):
-            inst = make_instance(obstacle_map, config, n_users, seed, los)
-            altitude = inst.altitude_m
-            for j, iw in enumerate(iws):
-                for m in methods:
-                    res = run_solver(inst, m, iw, seed, time_limit_s, iterations[m])
-                    if res.tour is None:
-                        raise InvalidInputError(f'tradeoff: {m} found no tour for seed {seed}, '
-                                                f'I_w = {iw:g}: {res.message}')
-                    out['mission'][m][i, j] = res.tour.mission_time_s
-                    out['objective'][m][i, j] = res.tour.objective
-                    out['en_route'][m][i, j] = sum(v[2] for v in res.tour.service.values())
-                    out['feasible'][m][i, j] = res.feasible
-                    out['limited'][m][i, j] = res.status == 'time_limit'
-                    if i == 0 and m == methods[0]:
-                        flights.append(Flight.from_result(inst, res, iw))
-                    bar.update(1)
-    return TradeoffData(map_label(obstacle_map), n_users, seeds, iws, methods, iterations,
-                        altitude, out['mission'], out['objective'], out['en_route'],
-                        out['feasible'], out['limited'], tuple(flights))
-
-
 def draw_tradeoff(obstacle_map: ObstacleMap, data: TradeoffData, out_path,
                   dpi: int = DEFAULT_DPI) -> pathlib.Path:
     """Write the trade-off figure: the first seed's tours per I_w and the medians."""
     fig, axes = plt.subplots(2, 2, figsize=FIGSIZE_IN['tradeoff'])
     axes = axes.ravel()
     cub = obstacle_map.cuboids
-    pts = [np.array([u.position_m[:2] for f in data.flights for u in f.users])]
-    pts += [f.path_m[:, :2] for f in data.flights]
-    extent = _extent(cub, pts) if data.flights else _extent(cub)
-    for k, flight in enumerate(data.flights[:3]):
+    pts = [np.array([u.position_m[:2] for p in data.plans for u in p.users])]
+    pts += [path_m(p)[:, :2] for p in data.plans]
+    extent = _extent(cub, pts) if data.plans else _extent(cub)
+    for k, plan in enumerate(data.plans[:3]):
         ax = axes[k]
         draw_footprints(ax, cub)
-        draw_flight_top(ax, flight, paper_labels=True)
+        draw_plan_top(ax, plan, paper_labels=True)
         ax.set_xlim(extent[0], extent[1])
         ax.set_ylim(extent[2], extent[3])
-        ax.set_title(f'({"abc"[k]}) I_w = {flight.iw:g}: trajectory time '
-                     f'{flight.mission_time_s:.0f} s (seed {data.seeds[0]}, '
-                     f'{METHOD_LABELS.get(flight.method, flight.method)})', fontsize=9)
-    if data.flights:
-        axes[0].legend(handles=_flight_legend(), loc='lower right', fontsize=6.5)
+        ax.set_title(f'({"abc"[k]}) I_w = {plan.iw:g}: trajectory time '
+                     f'{plan.mission_time_s:.0f} s (seed {data.seeds[0]}, '
+                     f'{METHOD_LABELS.get(plan.method, plan.method)})', fontsize=9)
+    if data.plans:
+        axes[0].legend(handles=_plan_legend(), loc='lower right', fontsize=6.5)
     ax = axes[3]
     x = np.asarray(data.iws)
     for m in data.methods:
@@ -850,111 +504,6 @@ def draw_tradeoff(obstacle_map: ObstacleMap, data: TradeoffData, out_path,
 
 # ----------------------------------------------------------------------------------------
 # convergence (Fig. sg1)
-
-
-@dataclass(frozen=True)
-class ConvergenceData:
-    """
-    Best objective versus processing time of each method on each instance.
-
-    ``traces[method][i]`` is the (k, 2) array of (elapsed [s], best objective [s]) at every
-    improvement; ``final_objective``, ``mission_s``, ``time_to_best_s`` and ``first_s`` (the
-    first tour) are (instances,) arrays, NaN where a method found no tour; ``iterations`` the
-    iterations (generations, restarts) each run made and ``elapsed_s`` how long it ran.
-    """
-
-    map_name: str
-    n_users: int
-    iw: float
-    seeds: tuple
-    methods: tuple
-    budget_s: float
-    traces: Dict[str, List[np.ndarray]]
-    final_objective: Dict[str, np.ndarray]
-    mission_s: Dict[str, np.ndarray]
-    time_to_best_s: Dict[str, np.ndarray]
-    first_s: Dict[str, np.ndarray]
-    iterations: Dict[str, np.ndarray]
-    elapsed_s: Dict[str, np.ndarray]
-
-    def best_known(self) -> np.ndarray:
-        """Return each instance's best objective over all methods [s]."""
-        return self.best_of(self.methods)
-
-    def ratio_at(self, method: str, times_s: np.ndarray) -> np.ndarray:
-        """Return (instances, times) best objective so far / best known (inf before a tour)."""
-        ref = self.best_known()
-        out = np.full((len(self.seeds), len(times_s)), np.inf)
-        for i, tr in enumerate(self.traces[method]):
-            if len(tr) == 0:
-                continue
-            k = np.searchsorted(tr[:, 0], times_s, side='right') - 1
-            ok = k >= 0
-            out[i, ok] = tr[k[ok], 1] / ref[i]
-        return out
-
-    def best_of(self, methods: Sequence[str]) -> np.ndarray:
-        """Return each instance's best objective over ``methods`` [s]."""
-        return np.nanmin(np.vstack([self.final_objective[m] for m in methods]), axis=0)
-
-    def time_to_within(self, method: str, rel_tol: float,
-                       reference: Optional[np.ndarray] = None) -> np.ndarray:
-        """
-        Return per instance the time [s] to reach (1 + rel_tol) x the reference (inf: never).
-
-        The reference defaults to :meth:`best_known`.
-        """
-        ref = self.best_known() if reference is None else np.asarray(reference, dtype=float)
-        out = np.full(len(self.seeds), np.inf)
-        for i, tr in enumerate(self.traces[method]):
-            hit = np.flatnonzero(tr[:, 1] <= ref[i] * (1.0 + rel_tol)) if len(tr) else []
-            if len(hit):
-                out[i] = tr[hit[0], 0]
-        return out
-
-
-def convergence_data(obstacle_map: ObstacleMap, config: Config, n_users: int = 10,
-                     seeds: Sequence[int] = range(5),
-                     methods: Sequence[str] = CONVERGENCE_METHODS, budget_s: float = 10.0,
-                     iw: float = 2.0) -> ConvergenceData:
-    """
-    Run every method on every seeded instance for ``budget_s`` each; record the traces.
-
-    Every run goes through :func:`core.optimize.solve.solve` with the instance's seed and
-    unbounded iterations (only the budget stops it); ``on_progress`` records the best
-    objective at every improvement.
-    """
-    seeds, methods = tuple(int(s) for s in seeds), tuple(methods)
-    traces = {m: [] for m in methods}
-    fields = {k: {m: np.full(len(seeds), np.nan) for m in methods}
-              for k in ('objective', 'mission', 'best', 'first', 'iterations', 'elapsed')}
-    los = LosIndex(obstacle_map.cuboids)
-    with progress_bar(len(seeds) * len(methods), 'convergence') as bar:
-        for i, seed in enumerate(seeds):
-            inst = make_instance(obstacle_map, config, n_users, seed, los)
-            for m in methods:
-                trace = []
-
-                def on_progress(record: Progress, trace=trace) -> None:
-                    best = record.best_objective_s
-                    if math.isfinite(best) and (not trace or best < trace[-1][1]):
-                        trace.append((record.elapsed_s, best))
-
-                res = run_solver(inst, m, iw, seed, budget_s, UNBOUNDED_ITERATIONS,
-                                 on_progress)
-                traces[m].append(np.array(trace, dtype=float).reshape(-1, 2))
-                fields['iterations'][m][i] = res.iterations
-                fields['elapsed'][m][i] = res.elapsed_s
-                if res.tour is not None:
-                    fields['objective'][m][i] = res.tour.objective
-                    fields['mission'][m][i] = res.tour.mission_time_s
-                    fields['best'][m][i] = res.time_to_best_s
-                    fields['first'][m][i] = trace[0][0] if trace else np.nan
-                bar.update(1)
-    return ConvergenceData(map_label(obstacle_map), n_users, iw, seeds, methods,
-                           float(budget_s), traces, fields['objective'], fields['mission'],
-                           fields['best'], fields['first'], fields['iterations'],
-                           fields['elapsed'])
 
 
 def draw_convergence(data: ConvergenceData, out_path, dpi: int = DEFAULT_DPI) -> pathlib.Path:
@@ -1140,51 +689,59 @@ def run_figure(ns) -> int:
     return 0
 
 
-#: The figures of ``make figures``: (file stem, ``uav-planner figure`` arguments).
+#: The figures of ``make figures``: (file stem, map (None: Helsinki), the other arguments of
+#: ``uav-planner figure``).
 STANDARD_FIGURES = (
-    ('city_helsinki', ['city']),
-    ('city_synthetic', ['city', '--map', SYNTHETIC]),
-    ('regions_helsinki', ['regions']),
-    ('regions_synthetic', ['regions', '--map', SYNTHETIC]),
-    ('tradeoff_helsinki', ['tradeoff', '--seeds', '5']),
-    ('tradeoff_synthetic', ['tradeoff', '--map', SYNTHETIC, '--seeds', '5']),
-    ('convergence_synthetic', ['convergence', '--map', SYNTHETIC, '--seeds', '5',
-                               '--time-limit-s', '5']),
-    ('simplify_helsinki', ['simplify', '--max-area-growth', '0.2']),
-    ('simplify_synthetic', ['simplify', '--map', SYNTHETIC]),
+    ('city_helsinki', None, ['city']),
+    ('city_synthetic', SYNTHETIC, ['city']),
+    ('regions_helsinki', None, ['regions']),
+    ('regions_synthetic', SYNTHETIC, ['regions']),
+    ('tradeoff_helsinki', None, ['tradeoff', '--seeds', '5']),
+    ('tradeoff_synthetic', SYNTHETIC, ['tradeoff', '--seeds', '5']),
+    ('convergence_synthetic', SYNTHETIC, ['convergence', '--seeds', '5', '--time-limit-s', '5']),
+    ('simplify_helsinki', None, ['simplify', '--max-area-growth', '0.2']),
+    ('simplify_synthetic', SYNTHETIC, ['simplify']),
 )
 
 
 def main(argv: Optional[Sequence[str]] = None) -> int:
     """
-    Write the standard set of figures (``make figures``): each by ``uav-planner figure``.
+    Write the standard set of figures (``make figures``), each as ``uav-planner figure`` does.
 
     ``--out-dir`` (default docs/figures) receives ``STEM.png`` for every entry of
     ``STANDARD_FIGURES``; ``--only STEM[,STEM]`` makes a subset; ``--dpi`` sets the
-    resolution. Returns the first non-zero exit code of a figure command, else 0.
+    resolution. Each figure is made by :func:`run_figure` with its entry's options (those of
+    :func:`paper.options.add_figure_arguments`). Returns the first non-zero exit code of a
+    figure (2 when one fails, its error on stderr as the command prints it), else 0.
     """
-    import argparse
-
-    from .cli import main as cli_main
-    parser = argparse.ArgumentParser(prog='python -m uav_priority_planner.figures',
+    parser = argparse.ArgumentParser(prog='python -m uav_priority_planner.paper.figures',
                                      description=main.__doc__)
     parser.add_argument('--out-dir', default='docs/figures')
     parser.add_argument('--only', help='comma-separated stems of STANDARD_FIGURES')
     parser.add_argument('--dpi', type=int, default=DEFAULT_DPI)
     args = parser.parse_args(argv)
-    known = [stem for stem, _ in STANDARD_FIGURES]
+    known = [stem for stem, _, _ in STANDARD_FIGURES]
     only = args.only.split(',') if args.only else known
     unknown = sorted(set(only) - set(known))
     if unknown:
         parser.error(f'unknown figure stems {unknown} (known: {", ".join(known)})')
     out_dir = pathlib.Path(args.out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
-    for stem, fig_args in STANDARD_FIGURES:
+    figure = argparse.ArgumentParser(prog='uav-planner figure')
+    add_figure_arguments(figure)
+    for stem, map_arg, fig_args in STANDARD_FIGURES:
         if stem not in only:
             continue
-        cmd = ['figure', *fig_args, '--dpi', str(args.dpi), '--out', str(out_dir / f'{stem}.png')]
-        print(f'uav-planner {" ".join(cmd)}', flush=True)
-        rc = cli_main(cmd)
+        options = [*fig_args, '--dpi', str(args.dpi), '--out', str(out_dir / f'{stem}.png')]
+        shown = [options[0], *(['--map', map_arg] if map_arg else []), *options[1:]]
+        print(f'uav-planner figure {" ".join(shown)}', flush=True)
+        ns = figure.parse_args(options, argparse.Namespace(map=map_arg, config=None,
+                                                           origin=None))
+        try:
+            rc = run_figure(ns)
+        except PlannerError as err:
+            print(f'uav-planner figure: {err}', file=sys.stderr)
+            return 2
         if rc != 0:
             return rc
     return 0

@@ -8,8 +8,8 @@ from matplotlib.collections import PolyCollection  # noqa: E402
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
-from .core.obstacles import ObstacleMap  # noqa: E402
-from .core.plan import Plan  # noqa: E402
+from ..core.obstacles import ObstacleMap  # noqa: E402
+from ..core.plan import Plan  # noqa: E402
 
 
 def plot_plan(plan: Plan, obstacle_map: ObstacleMap, areas, out_path, dpi: int = 150) -> None:

@@ -14,8 +14,8 @@ import pathlib
 import numpy as np
 import plotly.graph_objects as go
 
-from .core.obstacles import CuboidSet, ObstacleMap
-from .core.plan import Plan
+from ..core.obstacles import CuboidSet, ObstacleMap
+from ..core.plan import Plan
 
 #: Triangles of one box over its 8 corners (0-3 bottom, 4-7 top, counter-clockwise).
 _BOX_TRIANGLES = np.array([

@@ -1,7 +1,7 @@
 """
 Fresh runs of the paper's three claims, written up as ``docs/reproduction.md``.
 
-    python -m uav_priority_planner.reproduce [--quick] [--out docs/reproduction.md]
+    python -m uav_priority_planner.paper.reproduce [--quick] [--out docs/reproduction.md]
         [--figures-dir docs/figures]
 
 (``make reproduce``; under 10 minutes on 2 cores, ``--quick`` well under a minute.)
@@ -37,10 +37,11 @@ from typing import Dict, List, Optional, Sequence
 import numpy as np
 
 from . import figures as fig
-from .core.config import Config, load_config
-from .core.geometry.los import LosIndex
-from .core.optimize.default import solve_default
-from .core.planning import plan_mission, resolve_altitude
+from . import scenes
+from ..core.config import Config, load_config
+from ..core.geometry.los import LosIndex
+from ..core.optimize.default import solve_default
+from ..core.planning import plan_mission, resolve_altitude
 
 #: Relative gap to the best known objective that counts as converged (claim 2).
 CONVERGED_REL = 0.05
@@ -124,8 +125,8 @@ class Results:
     settings: Settings
     config: Config
     map_info: Dict[str, dict] = field(default_factory=dict)
-    tradeoff: Dict[str, fig.TradeoffData] = field(default_factory=dict)
-    convergence: Optional[fig.ConvergenceData] = None
+    tradeoff: Dict[str, scenes.TradeoffData] = field(default_factory=dict)
+    convergence: Optional[scenes.ConvergenceData] = None
     en_route: Dict[str, List[EnRouteRun]] = field(default_factory=dict)
     stage_s: Dict[str, float] = field(default_factory=dict)
     figures: List[pathlib.Path] = field(default_factory=list)
@@ -137,20 +138,21 @@ def _with_planner(config: Config, **changes) -> Config:
 
 def measure_en_route(obstacle_map, config: Config, settings: Settings) -> tuple:
     """
-    Return (runs, flight of the plan with the most en-route users) of claim 3 on one map.
+    Return (runs, the plan with the most en-route users) of claim 3 on one map.
 
     Algorithm 6 runs through :func:`core.planning.plan_mission` (I_w = 2). From its plan:
     how far the en-route service points lie from the path through the stops alone, how far
     their service times are from the times the UAV passes them, and the mission time minus
-    the flight time of that path (:meth:`figures.Flight.en_route_offsets`,
-    :meth:`figures.Flight.stops_only_time_s`). The default solver runs twice on the same
+    the flight time of that path (:func:`scenes.en_route_offsets`,
+    :func:`scenes.stops_only_time_s`). The default solver runs twice on the same
     instance and seed, with and without its en-route step.
     """
     runs, best, best_count = [], None, -1
     los = LosIndex(obstacle_map.cuboids)
-    with fig.progress_bar(len(settings.en_route_seeds), 'en route') as bar:
+    with scenes.progress_bar(len(settings.en_route_seeds), 'en route') as bar:
         for seed in settings.en_route_seeds:
-            inst = fig.make_instance(obstacle_map, config, settings.en_route_users, seed, los)
+            inst = scenes.make_instance(obstacle_map, config, settings.en_route_users, seed,
+                                        los)
             cfg = _with_planner(inst.config, method='alg6', iw=2.0, seed=seed,
                                 iterations=settings.en_route_iterations,
                                 time_limit_s=settings.run_limit_s)
@@ -158,22 +160,21 @@ def measure_en_route(obstacle_map, config: Config, settings: Settings) -> tuple:
             if result.plan is None:
                 raise RuntimeError(f'claim 3: Algorithm 6 found no plan for seed {seed}: '
                                    f'{result.message}')
-            flight = fig.Flight.from_plan(result.plan)
-            n_en = sum(u.en_route for u in result.plan.users if u.served)
-            n_stop = sum(u.served and not u.en_route for u in result.plan.users)
-            added = result.plan.mission_time_s - flight.stops_only_time_s(
-                result.plan.speed_mps)
-            offset_m, timing_s = flight.en_route_offsets(result.plan.speed_mps)
+            plan = result.plan
+            n_en = sum(u.en_route for u in plan.users if u.served)
+            n_stop = sum(u.served and not u.en_route for u in plan.users)
+            added = plan.mission_time_s - scenes.stops_only_time_s(plan)
+            offset_m, timing_s = scenes.en_route_offsets(plan)
             if n_en > best_count:
-                best, best_count = flight, n_en
+                best, best_count = plan, n_en
             params = _with_planner(inst.config, iterations=settings.default_restarts,
                                    seed=seed, time_limit_s=settings.run_limit_s,
                                    iw=2.0).planner
             problem = inst.problem(2.0)
             on = solve_default(problem, dataclasses.replace(params, en_route=True))
             off = solve_default(problem, dataclasses.replace(params, en_route=False))
-            runs.append(EnRouteRun(seed, n_en, n_stop, result.plan.mission_time_s, added,
-                                   offset_m, timing_s, result.plan.feasible,
+            runs.append(EnRouteRun(seed, n_en, n_stop, plan.mission_time_s, added,
+                                   offset_m, timing_s, plan.feasible,
                                    on.tour.mission_time_s,
                                    off.tour.mission_time_s, on.tour.objective,
                                    off.tour.objective,
@@ -190,16 +191,17 @@ def run_all(settings: Settings, figures_dir: pathlib.Path) -> Results:
     maps = {}
     for name in settings.maps:
         t0 = time.monotonic()
-        maps[name] = fig.load_figure_map(fig.SYNTHETIC if name == 'synthetic' else None, config)
+        maps[name] = scenes.load_figure_map(scenes.SYNTHETIC if name == 'synthetic' else None,
+                                            config)
         m = maps[name]
         res.map_info[name] = {'cuboids': len(m.cuboids), 'tallest_m': m.tallest_m(),
                               'altitude_m': resolve_altitude(config, m),
                               'load_s': time.monotonic() - t0}
     for name, m in maps.items():
         t0 = time.monotonic()
-        data = fig.tradeoff_data(m, config, settings.tradeoff_users, settings.tradeoff_seeds,
-                                 ('alg6', 'default'), settings.tradeoff_iterations,
-                                 settings.run_limit_s)
+        data = scenes.tradeoff_data(m, config, settings.tradeoff_users, settings.tradeoff_seeds,
+                                    ('alg6', 'default'), settings.tradeoff_iterations,
+                                    settings.run_limit_s)
         res.tradeoff[name] = data
         res.figures.append(fig.draw_tradeoff(m, data, figures_dir
                                              / f'reproduction_tradeoff_{name}.png',
@@ -207,9 +209,9 @@ def run_all(settings: Settings, figures_dir: pathlib.Path) -> Results:
         res.stage_s[f'tradeoff_{name}'] = time.monotonic() - t0
     main_map = settings.maps[0]
     t0 = time.monotonic()
-    res.convergence = fig.convergence_data(
+    res.convergence = scenes.convergence_data(
         maps[main_map], config, settings.convergence_users, settings.convergence_seeds,
-        fig.CONVERGENCE_METHODS, settings.convergence_budget_s, 2.0)
+        scenes.CONVERGENCE_METHODS, settings.convergence_budget_s, 2.0)
     res.figures.append(fig.draw_convergence(
         res.convergence, figures_dir / f'reproduction_convergence_{main_map}.png',
         settings.dpi))
@@ -218,7 +220,7 @@ def run_all(settings: Settings, figures_dir: pathlib.Path) -> Results:
         t0 = time.monotonic()
         runs, best = measure_en_route(m, config, settings)
         res.en_route[name] = runs
-        title = (f'{fig.map_label(m)}: Algorithm 6, I_w = 2, {settings.en_route_users} users '
+        title = (f'{scenes.map_label(m)}: Algorithm 6, I_w = 2, {settings.en_route_users} users '
                  f'(the plan with the most users served en route); '
                  f'{fig.served_summary(best)}')
         res.figures.append(fig.draw_city(m, best, figures_dir
@@ -240,7 +242,7 @@ def _fmt_s(value: float, digits: int = 0) -> str:
 
 def _median(values) -> float:
     v = np.asarray(values, dtype=float)
-    return float(fig.quartiles(v)[0]) if v.size else math.nan
+    return float(scenes.quartiles(v)[0]) if v.size else math.nan
 
 
 def _seeds(seeds: Sequence[int]) -> str:
@@ -276,12 +278,12 @@ def tradeoff_section(res: Results) -> tuple:
     for name, data in res.tradeoff.items():
         for m in data.methods:
             t = data.mission_s[m]
-            med, lo, hi = fig.quartiles(t)
+            med, lo, hi = scenes.quartiles(t)
             grow = int(np.sum(t[:, -1] > t[:, 0]))
             every = int(np.sum(np.all(np.diff(t, axis=1) > 0, axis=1)))
             over = int(np.sum(~data.feasible[m]))
             cells = ' | '.join(f'{a:.0f} s ({b:.0f}-{c:.0f})' for a, b, c in zip(med, lo, hi))
-            lines.append(f'| {name} | {fig.METHOD_LABELS[m]} | {cells} | {_trend(med)} | '
+            lines.append(f'| {name} | {scenes.METHOD_LABELS[m]} | {cells} | {_trend(med)} | '
                          f'{grow}/{len(t)} | {every}/{len(t)} | {over}/{t.size} |')
             if m == 'alg6':
                 measured.append(f'{name}, Alg. 6: ' + ' / '.join(f'{v:.0f}' for v in med)
@@ -342,7 +344,7 @@ PAPER_METHODS = ('ga', 'alg5', 'alg6')
 PAPER_RANKING = ('alg6', 'alg5', 'ga')
 
 
-def _rank(conv: fig.ConvergenceData) -> list:
+def _rank(conv: scenes.ConvergenceData) -> list:
     """
     Return the paper's three algorithms from fastest to slowest.
 
@@ -378,7 +380,7 @@ def convergence_section(res: Results) -> tuple:
              '|---|---|---|---|' + '---|' * len(checkpoints) + '---|---|']
     stats = {}
     for m in conv.methods:
-        med_ratio = fig.quartiles(conv.ratio_at(m, np.array(checkpoints)))[0]
+        med_ratio = scenes.quartiles(conv.ratio_at(m, np.array(checkpoints)))[0]
         stats[m] = {'first': _median(np.where(np.isfinite(conv.first_s[m]), conv.first_s[m],
                                               np.inf)),
                     't5': _median(conv.time_to_within(m, CONVERGED_REL, paper_ref)),
@@ -387,7 +389,7 @@ def convergence_section(res: Results) -> tuple:
                     'rate': _median(conv.iterations[m] / conv.elapsed_s[m]),
                     'mission': _median(conv.mission_s[m][np.isfinite(conv.mission_s[m])])}
         st = stats[m]
-        lines.append(f'| {fig.METHOD_LABELS[m]} | {_fmt_s(st["first"], 3)} | '
+        lines.append(f'| {scenes.METHOD_LABELS[m]} | {_fmt_s(st["first"], 3)} | '
                      f'{_fmt_s(st["t5"], 2)} | {_fmt_s(st["t1"], 2)} | '
                      + ' | '.join('-' if not math.isfinite(r) else f'{r:.3f}'
                                   for r in med_ratio)
@@ -402,8 +404,8 @@ def convergence_section(res: Results) -> tuple:
               'compared.',
               "- Measured ranking of the paper's algorithms (median time to within 5 % of the "
               'paper best, then the final objective): '
-              + ' < '.join(fig.METHOD_LABELS[m] for m in rank) + "; the paper's: "
-              + ' < '.join(fig.METHOD_LABELS[m] for m in PAPER_RANKING) + '.']
+              + ' < '.join(scenes.METHOD_LABELS[m] for m in rank) + "; the paper's: "
+              + ' < '.join(scenes.METHOD_LABELS[m] for m in PAPER_RANKING) + '.']
     pos = {m: i for i, m in enumerate(rank)}
     if pos['ga'] < pos['alg5'] or pos['ga'] < pos['alg6']:
         when = (f'it is within 5 % of the paper best after {_fmt_s(stats["ga"]["t5"], 2)} '
@@ -464,10 +466,10 @@ def convergence_section(res: Results) -> tuple:
     row = ('2', 'Alg. 6 converges faster than Alg. 5, which converges faster than Alg. 4 '
            '(Fig. sg1: N = 10, I_w = 2)',
            'median time to within 5 % of the paper best: ' + ', '.join(
-               f'{fig.METHOD_LABELS[m]} {_fmt_s(stats[m]["t5"], 2)}' for m in conv.methods)
-           + f'; ranking {" < ".join(fig.METHOD_LABELS[m] for m in rank)}; median trajectory '
-           'time at the end: ' + ', '.join(f'{fig.METHOD_LABELS[m]} {_fmt_s(stats[m]["mission"])}'
-                                           for m in conv.methods),
+               f'{scenes.METHOD_LABELS[m]} {_fmt_s(stats[m]["t5"], 2)}' for m in conv.methods)
+           + f'; ranking {" < ".join(scenes.METHOD_LABELS[m] for m in rank)}; median trajectory '
+           'time at the end: ' + ', '.join(
+               f'{scenes.METHOD_LABELS[m]} {_fmt_s(stats[m]["mission"])}' for m in conv.methods),
            f'{s.maps[0]}; seeds {_seeds(conv.seeds)}; {conv.budget_s:g} s per run', verdict)
     return row, '\n'.join(lines)
 
@@ -575,11 +577,11 @@ def render_report(res: Results, out_path: pathlib.Path, total_s: float) -> str:
         rows.append(row)
         sections.append(text)
     now = datetime.datetime.now(datetime.timezone.utc).strftime('%Y-%m-%d %H:%M UTC')
-    cmd = 'make reproduce' if s.name == 'full' else 'python -m uav_priority_planner.reproduce ' \
-        '--quick'
+    cmd = ('make reproduce' if s.name == 'full'
+           else 'python -m uav_priority_planner.paper.reproduce --quick')
     lines = ["# Reproduction of the paper's results", '',
-             f'Generated by `{cmd}` (`uav_priority_planner/reproduce.py`) from fresh runs on '
-             f'{now}, commit {_commit()}, in {total_s / 60.0:.1f} min ({s.name} settings). '
+             f'Generated by `{cmd}` (`uav_priority_planner/paper/reproduce.py`) from fresh runs '
+             f'on {now}, commit {_commit()}, in {total_s / 60.0:.1f} min ({s.name} settings). '
              'Do not edit by hand: every number below comes from those runs.', '',
              '## Summary', '',
              "| # | the paper's claim | what we measured | map; seeds | verdict |",
@@ -619,7 +621,7 @@ def render_report(res: Results, out_path: pathlib.Path, total_s: float) -> str:
 
 def main(argv: Optional[Sequence[str]] = None) -> int:
     """Run the claims and write the report; return 0."""
-    parser = argparse.ArgumentParser(prog='python -m uav_priority_planner.reproduce',
+    parser = argparse.ArgumentParser(prog='python -m uav_priority_planner.paper.reproduce',
                                      description=__doc__,
                                      formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument('--quick', action='store_true', help='small sizes (for the tests)')
