@@ -21,7 +21,8 @@ from uav_priority_planner.core.mission import (
     items_from_dicts, items_to_dicts, mission_items_from_plan, MissionItem)
 from uav_priority_planner.core.plan import Plan, PlannedUser, Waypoint
 from uav_priority_planner.mavlink.fault_proxy import FaultProxy
-from uav_priority_planner.mavlink.sim_vehicle import free_udp_port, held_items, VehicleProcess
+from uav_priority_planner.mavlink.sim_vehicle import (free_udp_port, held_items, run_vehicle,
+                                                      VehicleProcess)
 from uav_priority_planner.mavlink.upload import (
     clear_mission, download_mission, first_mismatch, follow_progress, set_current_item,
     upload_mission, UploadConfig)
@@ -239,6 +240,14 @@ def test_invalid_call_arguments_raise_before_sending():
         set_current_item('udpout:127.0.0.1:9', -1)
     with pytest.raises(InvalidInputError, match='total'):
         next(follow_progress('udpout:127.0.0.1:9', 1.0, total=0))
+    # The heartbeat bound given to a call is checked by UploadConfig, as the others are.
+    for bad in ('3', 0.0, True, 4000.0):
+        with pytest.raises(InvalidInputError, match=r'^UploadConfig.heartbeat_timeout_s must be '
+                                                    r'a finite number in \(0, 3600\] s, got '):
+            upload_mission('udpout:127.0.0.1:9', items, heartbeat_timeout_s=bad)
+    with pytest.raises(InvalidInputError, match=r'^mission_type must be an integer in \[0, 255\], '
+                                                r'got True$'):
+        download_mission('udpout:127.0.0.1:9', mission_type=True)
 
 
 def _item(**changes) -> MissionItem:
@@ -247,6 +256,17 @@ def _item(**changes) -> MissionItem:
               'x': 601716000, 'y': 249443000, 'z': 61.5}
     fields.update(changes)
     return MissionItem(**fields)
+
+
+def test_sim_vehicle_refuses_bad_arguments_before_starting(tmp_path, capsys):
+    out = tmp_path / 'received.json'
+    assert run_vehicle('udpin://127.0.0.1:14540', str(out), 0.0, True, -1.0, math.nan) == 2
+    assert capsys.readouterr().err.splitlines() == [
+        'vehicle: duration_s must be a finite number > 0 s, got 0.0',
+        'vehicle: linger_s must be a finite number >= 0 s, got -1.0',
+        'vehicle: fly_period_s must be a finite number >= 0 s, got nan',
+        'vehicle: expect_missions must be an integer >= 0, got True']
+    assert not out.exists()
 
 
 def test_first_mismatch_tolerances():

@@ -47,9 +47,10 @@ def test_plan_message_with_a_bad_dwell_names_the_waypoint_or_user(value):
     msg = plan_to_msg(dwell_tour_plan(), STAMP)
     msg.waypoints[4].dwell_s = value
     with pytest.raises(InvalidInputError,
-                       match=r'plan: waypoint 4: dwell_s must be finite and >= 0'):
+                       match=r'plan: waypoint 4: dwell_s must be a finite number >= 0 s'):
         msg_to_plan(msg)
     msg = plan_to_msg(dwell_tour_plan(), STAMP)
     msg.users[2].dwell_s = value
-    with pytest.raises(InvalidInputError, match=r"plan: user 'c': dwell_s must be finite"):
+    with pytest.raises(InvalidInputError,
+                       match=r"plan: user 'c': dwell_s must be a finite number >= 0 s"):
         msg_to_plan(msg)

@@ -76,14 +76,16 @@ def test_upsert_versions_and_report_times_by_hand(db):
 
 
 @pytest.mark.parametrize('bad,reason', [
-    (_report('nan', x=math.nan), 'x_m must be finite'),
-    (_report('inf', y=math.inf), 'y_m must be finite'),
-    (_report('-inf', z=-math.inf), 'z_m must be finite'),
-    (_report('obj', x=object()), 'x_m must be a number'),
-    (_report('w0', w=0.0), 'priority w must be in (0, 1]'),
-    (_report('w-', w=-0.5), 'priority w must be in (0, 1]'),
-    (_report('w15', w=1.5), 'priority w must be in (0, 1]'),
-    (_report('wnan', w=math.nan), 'w must be finite'),
+    (_report('nan', x=math.nan), 'user nan: x_m must be a finite number [m], got nan'),
+    (_report('inf', y=math.inf), 'user inf: y_m must be a finite number [m], got inf'),
+    (_report('-inf', z=-math.inf), 'user -inf: z_m must be a finite number [m], got -inf'),
+    (_report('obj', x=object()), 'user obj: x_m must be a finite number [m], got <object'),
+    (_report('text', x='1.0'), "user text: x_m must be a finite number [m], got '1.0'"),
+    (_report('bool', y=True), 'user bool: y_m must be a finite number [m], got True'),
+    (_report('w0', w=0.0), 'priority w must be a finite number in (0, 1], got 0.0'),
+    (_report('w-', w=-0.5), 'priority w must be a finite number in (0, 1], got -0.5'),
+    (_report('w15', w=1.5), 'priority w must be a finite number in (0, 1], got 1.5'),
+    (_report('wnan', w=math.nan), 'priority w must be a finite number in (0, 1], got nan'),
     (_report(''), 'non-empty'),
     (_report('   '), 'non-empty'),
     (_report(None), 'non-empty'),
@@ -95,15 +97,18 @@ def test_upsert_versions_and_report_times_by_hand(db):
     (_report('east', x=10000.5), 'x = 10000.5 m is outside [-10000, 10000] m'),
     (_report('deep', z=-100.5), 'z = -100.5 m is outside [-100, 1000] m'),
     (_report('huge', y=1e308), 'y = 1e+308 m is outside'),
-    (_report('negative-time', sec=-1), 'report time must be >= 0 s'),
-    (_report('nsec', nsec=S), 'nanoseconds must be in [0, 999999999]'),
+    (_report('negative-time', sec=-1), 'report time stamp_sec must be an integer >= 0, got -1'),
+    (_report('nsec', nsec=S), 'report time stamp_nanosec must be an integer in [0, 999999999], '
+                              'got 1000000000'),
     (_report('future', sec=NOW // S + 61), 'ahead of the registry clock'),
-    (_report('float-time', sec=1.5), 'must be an integer'),
-    (_report('dwell-neg', dwell=-1.0), 'dwell_s must be >= 0, got -1.0'),
-    (_report('dwell-neg0', dwell=-1e-9), 'dwell_s must be >= 0'),
-    (_report('dwell-nan', dwell=math.nan), 'dwell_s must be finite'),
-    (_report('dwell-inf', dwell=math.inf), 'dwell_s must be finite'),
-    (_report('dwell-obj', dwell='long'), 'dwell_s must be a number'),
+    (_report('float-time', sec=1.5), 'stamp_sec must be an integer >= 0, got 1.5'),
+    (_report('bool-time', nsec=True), 'stamp_nanosec must be an integer in [0, 999999999], '
+                                      'got True'),
+    (_report('dwell-neg', dwell=-1.0), 'dwell_s must be a finite number >= 0 s, got -1.0'),
+    (_report('dwell-neg0', dwell=-1e-9), 'dwell_s must be a finite number >= 0 s, got -1e-09'),
+    (_report('dwell-nan', dwell=math.nan), 'dwell_s must be a finite number >= 0 s, got nan'),
+    (_report('dwell-inf', dwell=math.inf), 'dwell_s must be a finite number >= 0 s, got inf'),
+    (_report('dwell-obj', dwell='long'), "dwell_s must be a finite number >= 0 s, got 'long'"),
 ])
 def test_each_bad_entry_is_rejected_with_its_reason_and_the_rest_is_stored(db, bad, reason):
     store = RegistryStore(db)
@@ -301,7 +306,7 @@ def test_bounds_around_a_map_and_their_checks():
         Bounds(5.0, 5.0).check()
     with pytest.raises(Exception, match='y_max_m must be a finite number'):
         Bounds(y_max_m=math.nan)
-    with pytest.raises(Exception, match='map margin must be >= 0 m'):
+    with pytest.raises(Exception, match='map margin must be a finite number >= 0 m, got -1.0'):
         box.around_map(corners, -1.0)
 
 
@@ -441,8 +446,8 @@ def test_dwell_round_trips_and_a_dwell_only_change_is_a_new_version(db):
                                _report('t', sec=10, dwell=third)], NOW)
     assert [(o.status, o.version) for o in outcomes] == [
         (ACCEPTED, 1), (INVALID, 0), (INVALID, 0), (ACCEPTED, 1), (ACCEPTED, 1)]
-    assert 'user neg: dwell_s must be >= 0, got -2.0' in outcomes[1].reason
-    assert 'user nan: dwell_s must be finite' in outcomes[2].reason
+    assert 'user neg: dwell_s must be a finite number >= 0 s, got -2.0' in outcomes[1].reason
+    assert 'user nan: dwell_s must be a finite number >= 0 s, got nan' in outcomes[2].reason
     # Same time, identical, dwell included: acknowledged, nothing written.
     (o,) = store.register([_report('d', sec=10, dwell=30.0)], NOW)
     assert (o.status, o.version) == (UNCHANGED, 1)
@@ -472,8 +477,9 @@ def test_dwell_round_trips_and_a_dwell_only_change_is_a_new_version(db):
         ('d', 1e-3), ('t', third), ('z', 7.25)]
 
 
-@pytest.mark.parametrize('value,reason', [('1e999', 'dwell_s must be finite'),
-                                          ("'long'", 'dwell_s must be a number')])
+@pytest.mark.parametrize('value,reason', [
+    ('1e999', 'dwell_s must be a finite number >= 0 s, got inf'),
+    ("'long'", "dwell_s must be a finite number >= 0 s, got 'long'")])
 def test_a_stored_dwell_that_breaks_the_rules_is_an_error_naming_it(tmp_path, value, reason):
     path = str(tmp_path / 'dwell.db')
     RegistryStore(path).close()

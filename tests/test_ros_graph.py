@@ -13,6 +13,7 @@ import pathlib
 import time
 
 from action_msgs.msg import GoalStatus
+from bag_recorder import BagRecorder
 from conftest import next_domain_id
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
 from nav_msgs.msg import Path
@@ -34,7 +35,6 @@ from uav_priority_planner.mavlink.sim_vehicle import free_udp_port, VehicleProce
 from uav_priority_planner.ros.bringup import graph_session
 from uav_priority_planner.ros.conversions import msg_to_plan, user_msg_to_core
 from uav_priority_planner.ros.qos import DIAGNOSTICS, EVENTS, LATCHED
-from uav_priority_planner.ros.recorder import BagRecorder
 from visualization_msgs.msg import Marker, MarkerArray
 
 pytestmark = pytest.mark.ros
@@ -185,9 +185,9 @@ def _user(uid, x=0.0, y=0.0, z=0.0, w=0.5):
 
 
 @pytest.mark.parametrize('bad,reason', [
-    (_user('nan', x=math.nan), 'x_m must be finite'),
-    (_user('w0', w=0.0), r'priority w must be in (0, 1]'),
-    (_user('w15', w=1.5), r'priority w must be in (0, 1]'),
+    (_user('nan', x=math.nan), 'user nan: x_m must be a finite number [m], got nan'),
+    (_user('w0', w=0.0), 'priority w must be a finite number in (0, 1], got 0.0'),
+    (_user('w15', w=1.5), 'priority w must be a finite number in (0, 1], got 1.5'),
     (_user(''), 'non-empty'),
 ])
 def test_bad_user_is_rejected_and_changes_nothing(world, bad, reason):
@@ -251,7 +251,8 @@ def test_planner_rejects_a_bad_parameter_and_keeps_the_old_value(world):
     assert not outcome.successful and 'out of range' in outcome.reason
     # In the declared range [0, 100] but not > 0: refused by the config validation.
     (outcome,) = planner.set_parameters([Parameter('uav.speed_mps', value=0.0)])
-    assert not outcome.successful and 'uav.speed_mps must be > 0' in outcome.reason
+    assert not outcome.successful and \
+        'uav.speed_mps must be a finite number in (0, 100] m/s, got 0.0' in outcome.reason
     assert planner.get_parameter('uav.speed_mps').value == 5.0
     (outcome,) = planner.set_parameters([Parameter('planner.iw', value=4.0)])
     assert outcome.successful

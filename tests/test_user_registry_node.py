@@ -17,6 +17,7 @@ import sys
 import threading
 import time
 
+from bag_recorder import BagRecorder
 from hypothesis import given, HealthCheck, Phase, settings, strategies as st
 import pytest
 import rclpy
@@ -35,7 +36,6 @@ from uav_priority_planner.core.errors import InvalidInputError
 from uav_priority_planner.core.registry_store import MAX_ID_BYTES, RegistryStore
 from uav_priority_planner.ros.client import PlannerClient
 from uav_priority_planner.ros.qos import LATCHED, REPORT_QUEUE_DEPTH, REPORTS
-from uav_priority_planner.ros.recorder import BagRecorder
 from uav_priority_planner.ros.user_registry import UserRegistry
 
 pytestmark = pytest.mark.ros
@@ -587,8 +587,10 @@ def test_dwell_times_go_through_service_topics_and_restart_from_a_version_1_file
         assert list(response.accepted_ids) == ['hover', 'quick', 'old']
         assert list(response.versions) == [1, 1, 3] and response.accepted == 3
         assert list(response.rejected_ids) == ['neg', 'nan']
-        assert 'user neg: dwell_s must be >= 0, got -1.0' in response.rejection_reasons[0]
-        assert 'user nan: dwell_s must be finite' in response.rejection_reasons[1]
+        assert 'user neg: dwell_s must be a finite number >= 0 s, got -1.0' in \
+            response.rejection_reasons[0]
+        assert 'user nan: dwell_s must be a finite number >= 0 s, got nan' in \
+            response.rejection_reasons[1]
         assert response.error_code == RegisterUsers.Response.ERROR_INVALID_INPUT
         assert 'dwell_s' in response.error_msg
         # The accepted changes were published before the response was sent.
@@ -615,7 +617,8 @@ def test_dwell_times_go_through_service_topics_and_restart_from_a_version_1_file
         rc = registry.stop()
     log = registry.log()
     assert rc == 0, log[-2000:]
-    assert 'user_reports: rejected (invalid): user bad-stream: dwell_s must be >= 0' in log
+    assert 'user_reports: rejected (invalid): user bad-stream: dwell_s must be a finite ' \
+        'number >= 0 s, got -3.0' in log
     # A restart reloads the dwell times from the (now version 2) file.
     again = Registry(ros_env, tmp_path / 'again.log', db)
     try:

@@ -7,9 +7,11 @@ import numpy as np
 import pytest
 import shapely
 import shapely.affinity
-from uav_priority_planner.core.cover import cover_polygon, MIN_SIDE_M, union_polygons
+from uav_priority_planner.core.constants import MIN_CUBOID_SIDE_M
+from uav_priority_planner.core.cover import cover_polygon, union_polygons
+from uav_priority_planner.core.errors import InvalidInputError
 from uav_priority_planner.core.frames import geodetic_to_enu, GeodeticOrigin
-from uav_priority_planner.core.obstacles import Building, CuboidSet, ObstacleMap
+from uav_priority_planner.core.obstacles import Building, CuboidSet, ObstacleMap, valid_heights
 
 L_SHAPE = shapely.Polygon([(0, 0), (30, 0), (30, 10), (10, 10), (10, 40), (0, 40)])
 U_SHAPE = shapely.Polygon([(0, 0), (30, 0), (30, 20), (20, 20), (20, 10), (10, 10), (10, 20),
@@ -174,9 +176,24 @@ def test_helsinki_l_shaped_building():
 def test_thin_and_tiny_footprints_get_a_positive_rectangle():
     thin = shapely.Polygon([(0, 0), (10, 0), (10, 1e-7), (0, 1e-7)])
     cover = cover_polygon(thin)
-    assert len(cover.rects) == 1 and cover.rects[0, 3] == MIN_SIDE_M
+    assert len(cover.rects) == 1 and cover.rects[0, 3] == MIN_CUBOID_SIDE_M
     assert cover.rects[0, 2] == pytest.approx(10.0)
     _assert_covers(thin, cover)
+
+
+def test_one_height_rule_for_buildings_cuboids_and_readers():
+    base = np.array([0.0, 0.0, -1.0, 5.0, 0.0, 0.0])
+    top = np.array([1000.0, 0.5, 3.0, 5.0, 1000.5, np.nan])
+    assert valid_heights(base, top).tolist() == [True, True, False, False, False, False]
+    assert valid_heights(2.0, 3.0) and not valid_heights(3.0, 3.0)
+    for b, t in zip(base[2:], top[2:]):
+        with pytest.raises(InvalidInputError, match='building x: '):
+            Building('x', shapely.box(0, 0, 1, 1), float(b), float(t))
+        with pytest.raises(InvalidInputError, match='cuboid 0: '):
+            CuboidSet(np.zeros((1, 2)), [1.0], [1.0], [0.0], [b], [t])
+    with pytest.raises(InvalidInputError, match=r'^building x: top_m must be a finite number '
+                                                r"\[m\], got '9'$"):
+        Building('x', shapely.box(0, 0, 1, 1), 0.0, '9')
 
 
 def test_bad_arguments():

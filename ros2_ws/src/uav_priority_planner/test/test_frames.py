@@ -93,6 +93,19 @@ def test_bad_origin_raises(lat, lon):
         GeodeticOrigin(lat, lon, 0.0)
 
 
+def test_bad_values_are_named_with_their_range():
+    with pytest.raises(InvalidInputError, match=r'^origin lat_deg must be a finite number in '
+                                                r'\[-90, 90\] deg, got True$'):
+        GeodeticOrigin(True, 0.0)
+    with pytest.raises(InvalidInputError, match=r'^latitude must hold numbers in \[-90, 90\] deg'):
+        geodetic_to_enu([60.0, 91.0], [24.9, 24.9], 0.0, ORIGINS[0])
+    with pytest.raises(InvalidInputError, match=r'^longitude must be an array of finite numbers '
+                                                r"\[deg\], got 'east'$"):
+        geodetic_to_enu(60.0, 'east', 0.0, ORIGINS[0])
+    with pytest.raises(InvalidInputError, match=r'^ENU z must hold finite numbers \[m\]'):
+        enu_to_geodetic(0.0, 0.0, [0.0, math.inf], ORIGINS[0])
+
+
 def test_bad_enu_input_raises():
     with pytest.raises(InvalidInputError):
         enu_to_geodetic(math.nan, 0.0, 0.0, ORIGINS[0])

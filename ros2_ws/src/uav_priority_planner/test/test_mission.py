@@ -180,6 +180,8 @@ def test_items_from_dicts_names_row_and_key():
     ({'seq': -1}, 'seq'), ({'x': 2 ** 31}, 'x'), ({'y': 1.5}, 'y'),
     ({'z': math.nan}, 'z'), ({'param2': math.inf}, 'param2'), ({'param1': 1e39}, 'param1'),
     ({'command': 70000}, 'command'), ({'z': '1'}, 'z'),
+    ({'current': True}, r'^mission item current must be an integer in \[0, 255\], got True$'),
+    ({'param3': False}, r'^mission item param3 must be a finite number or NaN, got False$'),
 ])
 def test_mission_item_rejects(kwargs, what):
     fields = {'seq': 0, 'frame': 6, 'command': 16, 'current': 1, 'autocontinue': 1,
@@ -193,10 +195,12 @@ def test_mission_item_rejects(kwargs, what):
 def test_nan_waypoint_names_index():
     wps = list(tiny_plan().waypoints)
     wps[2] = Waypoint(math.nan, 0.0, 52.5, 13.0)
-    with pytest.raises(InvalidInputError, match=r'waypoint 2: x_m is not finite'):
+    with pytest.raises(InvalidInputError,
+                       match=r'waypoint 2: x_m must be a finite number \[m\], got nan'):
         mission_items_from_plan(make_plan(wps))
     wps[2] = Waypoint(100.0, 0.0, math.inf, 13.0)
-    with pytest.raises(InvalidInputError, match=r'waypoint 2: z_m is not finite'):
+    with pytest.raises(InvalidInputError,
+                       match=r'waypoint 2: z_m must be a finite number \[m\], got inf'):
         mission_items_from_plan(make_plan(wps))
 
 
@@ -344,12 +348,12 @@ def test_home_position_is_the_station():
 
 
 @pytest.mark.parametrize('kwargs, match', [
-    ({'profile': 'apm'}, r"profile 'apm'; expected one of px4, ardupilot"),
-    ({'profile': None}, r'profile None'),
+    ({'profile': 'apm'}, r"vehicle profile must be one of 'px4', 'ardupilot', got 'apm'"),
+    ({'profile': None}, r'vehicle profile must be one of .*, got None'),
     ({'frame': 3}, r"frame 3; expected one of 6 \('relative'\), 5 \('amsl'\)"),
     ({'frame': 'agl'}, r"frame 'agl'"),
     ({'frame': True}, r'frame True'),
-    ({'end': 'loiter'}, r"end 'loiter'; expected one of land, rtl"),
+    ({'end': 'loiter'}, r"mission end must be one of 'land', 'rtl', got 'loiter'"),
 ])
 def test_unknown_profile_frame_end(kwargs, match):
     with pytest.raises(InvalidInputError, match=match):
@@ -409,26 +413,28 @@ def test_hold_time_by_hand():
     assert hold_time_s(0.0, 'ardupilot') == 0.0 and hold_time_s(1e-9, 'ardupilot') == 0.0
     assert hold_time_s(7, 'ardupilot') == 7.0
     for bad in (-0.5, math.nan, math.inf, '1', None, True):
-        with pytest.raises(InvalidInputError, match=r'dwell_s must be finite and >= 0'):
+        with pytest.raises(InvalidInputError, match=r'dwell_s must be a finite number >= 0 s'):
             hold_time_s(bad, 'px4')
-    with pytest.raises(InvalidInputError, match=r"unknown vehicle profile 'apm'"):
+    with pytest.raises(InvalidInputError, match=r"vehicle profile must be one of .*, got 'apm'"):
         hold_time_s(1.0, 'apm')
 
 
 def test_dwell_is_validated_and_named():
     for bad in (-1.0, math.nan, -math.inf, math.inf):
-        with pytest.raises(InvalidInputError, match=r'dwell_s must be finite and >= 0'):
+        with pytest.raises(InvalidInputError, match=r'dwell_s must be a finite number >= 0 s'):
             Waypoint(0.0, 0.0, 50.0, 1.0, (), bad)
-        with pytest.raises(InvalidInputError, match=r'dwell_s must be finite and >= 0'):
+        with pytest.raises(InvalidInputError, match=r'dwell_s must be a finite number >= 0 s'):
             PlannedUser('u1', 0.5, (0.0, 0.0, 0.0), 80.0, False, dwell_s=bad)
-    with pytest.raises(InvalidInputError, match=r"dwell_s must be a number \[s\], got 'x'"):
+    with pytest.raises(InvalidInputError,
+                       match=r"dwell_s must be a finite number >= 0 s, got 'x'"):
         Waypoint(0.0, 0.0, 50.0, 1.0, (), 'x')
     assert Waypoint(0.0, 0.0, 50.0, 1.0).dwell_s == 0.0
     assert Waypoint(0.0, 0.0, 50.0, 1.0, (), 2).dwell_s == 2.0
     # A waypoint that slipped past its checks is still refused by the mission, by index.
     plan = dwell_plan(0.0, 1.0, 0.0)
     object.__setattr__(plan.waypoints[2], 'dwell_s', math.nan)
-    with pytest.raises(InvalidInputError, match=r'waypoint 2: dwell_s must be finite'):
+    with pytest.raises(InvalidInputError,
+                       match=r'waypoint 2: dwell_s must be a finite number >= 0 s, got nan'):
         mission_items_from_plan(plan)
 
 

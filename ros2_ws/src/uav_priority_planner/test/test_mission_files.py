@@ -333,11 +333,13 @@ def test_plan_json_without_dwell_loads_with_zero():
 
 
 @pytest.mark.parametrize('value, match', [
-    (-1.0, r'dwell_s must be finite and >= 0 \[s\], got -1.0'),
-    (math.nan, r'dwell_s must be finite and >= 0 \[s\], got nan'),
-    (math.inf, r'dwell_s must be finite'),
-    (None, r'dwell_s must be a number \[s\], got None'),
-    ('3 s', r"dwell_s must be a number \[s\], got '3 s'"),
+    (-1.0, r'dwell_s must be a finite number >= 0 s, got -1.0'),
+    (math.nan, r'dwell_s must be a finite number >= 0 s, got nan'),
+    (math.inf, r'dwell_s must be a finite number >= 0 s, got inf'),
+    (None, r'dwell_s must be a finite number >= 0 s, got None'),
+    ('3 s', r"dwell_s must be a finite number >= 0 s, got '3 s'"),
+    ('3', r"dwell_s must be a finite number >= 0 s, got '3'"),
+    (True, r'dwell_s must be a finite number >= 0 s, got True'),
 ])
 def test_plan_json_bad_dwell_names_the_waypoint_or_user(value, match):
     data = dwell_tour_plan().to_json_dict()
@@ -357,7 +359,8 @@ def test_plan_json_file_with_a_negative_dwell_is_refused_by_the_cli(tmp_path, ca
     path.write_text(json.dumps(data), encoding='utf-8')
     assert cli.main(['export', '--plan', str(path), '--format', 'plan', '--profile', 'px4',
                      '--out', str(tmp_path / 'm.plan')]) == 2
-    assert 'plan: waypoint 3: dwell_s must be finite and >= 0' in capsys.readouterr().err
+    assert 'plan: waypoint 3: dwell_s must be a finite number >= 0 s, got -2.0' in \
+        capsys.readouterr().err
 
 
 def test_plan_summary_mentions_dwell_only_when_there_is_some():
@@ -395,31 +398,55 @@ def _edit(path_and_value):
     (('mission', 'plannedHomePosition'), [47.0, 8.0], r'plannedHomePosition must be \[lat'),
     (('mission', 'plannedHomePosition'), [97.0, 8.0, 0.0], r'plannedHomePosition: home lat_deg'),
     (('mission', 'plannedHomePosition'), [47.0, None, 0.0],
-     r'plannedHomePosition\[1\] must be a number'),
-    (('mission', 'hoverSpeed'), 'fast', r'mission.hoverSpeed must be a number'),
+     r'plannedHomePosition: home lon_deg must be a finite number in \[-180, 180\] deg, '
+     r'got None'),
+    (('mission', 'hoverSpeed'), 'fast', r'mission.hoverSpeed must be a finite number \[m/s\], '
+                                        r"got 'fast'"),
     (('mission', 'items'), [], r'mission.items must be a non-empty list'),
     (('mission', 'items', 2), 'x', r'mission.items\[2\] must be an object'),
     (('mission', 'items', 2, 'type'), 'ComplexItem',
      r"mission.items\[2\]: type 'ComplexItem' is not supported"),
     (('mission', 'items', 2, 'command'), KeyError, r"mission.items\[2\]: key 'command' is"),
     (('mission', 'items', 2, 'command'), 16.5, r'mission.items\[2\].command must be an int'),
-    (('mission', 'items', 2, 'command'), 70000, r'mission.items\[2\].command must be in'),
+    (('mission', 'items', 2, 'command'), 70000,
+     r'mission.items\[2\]: mission item command must be an integer in \[0, 65535\], got 70000'),
+    (('mission', 'items', 2, 'command'), True, r'mission.items\[2\].command must be an int'),
     (('mission', 'items', 2, 'frame'), 1, r'mission.items\[2\]: frame 1 is not supported'),
     (('mission', 'items', 2, 'frame'), 10, r'mission.items\[2\]: frame 10 is not supported'),
     (('mission', 'items', 2, 'autoContinue'), 1, r'mission.items\[2\].autoContinue must be'),
     (('mission', 'items', 2, 'doJumpId'), 'one', r'mission.items\[2\].doJumpId must be an'),
     (('mission', 'items', 2, 'params'), [0, 0, 0, 0, 47, 8], r'params must be a list of 7'),
-    (('mission', 'items', 3, 'params', 4), None, r'items\[3\].params\[4\] must be a number,'),
+    (('mission', 'items', 3, 'params', 4), None,
+     r'items\[3\]: params\[4\] \(latitude\) must be a finite number in \[-90, 90\] deg, '
+     r'got None'),
     (('mission', 'items', 3, 'params', 4), 91.0,
-     r'items\[3\]: params\[4\] \(latitude\) 91.0 deg is not in \[-90, 90\]'),
-    (('mission', 'items', 3, 'params', 5), -181.0, r'params\[5\] \(longitude\) -181.0 deg'),
-    (('mission', 'items', 3, 'params', 6), None, r'items\[3\].params\[6\] must be a number,'),
-    (('mission', 'items', 3, 'params', 1), 'r', r'items\[3\].params\[1\] must be a number or'),
+     r'items\[3\]: params\[4\] \(latitude\) must be a finite number in \[-90, 90\] deg, '
+     r'got 91.0'),
+    (('mission', 'items', 3, 'params', 5), -181.0,
+     r'params\[5\] \(longitude\) must be a finite number in \[-180, 180\] deg, got -181.0'),
+    (('mission', 'items', 3, 'params', 6), None,
+     r'items\[3\]: mission item z must be a finite number, got None'),
+    (('mission', 'items', 3, 'params', 1), 'r',
+     r"items\[3\]: mission item param2 must be a finite number or NaN, got 'r'"),
     (('mission', 'items', 3, 'params', 0), 1e39, r'items\[3\]: mission item param1 must be'),
 ])
 def test_bad_plan_names_the_field(path, value, match):
     with pytest.raises(InvalidInputError, match=match):
         from_qgc_plan(_edit((path, value)))
+
+
+def test_plan_integers_may_be_whole_floats_but_not_text():
+    # JSON has one number type: 12.0 is the integer 12; '12' is text, not a number.
+    data = plan_dict('px4')
+    want = from_qgc_plan(data).items
+    data['mission']['firmwareType'] = 12.0
+    for row in data['mission']['items']:
+        row['command'], row['frame'] = float(row['command']), float(row['frame'])
+    assert [i.same_as(j) for i, j in zip(from_qgc_plan(data).items, want)] == [True] * len(want)
+    data['mission']['firmwareType'] = '12'
+    with pytest.raises(InvalidInputError, match=r'mission.firmwareType must be an integer in '
+                                                r"\[0, 255\], got '12'"):
+        from_qgc_plan(data)
 
 
 def test_bad_plan_files(tmp_path):
@@ -431,7 +458,7 @@ def test_bad_plan_files(tmp_path):
         read_mission_file(tmp_path / 'missing.plan')
     with pytest.raises(InvalidInputError, match=r'a .plan file is a JSON object'):
         from_qgc_plan([1, 2])
-    with pytest.raises(InvalidInputError, match=r"unknown vehicle profile 'apm'"):
+    with pytest.raises(InvalidInputError, match=r"vehicle profile must be one of .*, got 'apm'"):
         from_qgc_plan(plan_dict(), 'apm')
 
 
@@ -457,13 +484,17 @@ def _wpl_with(line: int, field: int, value: str) -> str:
     (_wpl_with(4, 2, '3.0'), r"line 4: field 'frame' must be an integer, got '3.0'"),
     (_wpl_with(4, 0, '7'), r"line 4: field 'index' is 7, expected 2"),
     (_wpl_with(5, 8, 'north'), r"line 5: field 'lat' must be a number, got 'north'"),
-    (_wpl_with(5, 8, 'nan'), r"line 5: field 'lat' must be finite, got 'nan'"),
-    (_wpl_with(5, 10, 'inf'), r"line 5: field 'alt' must be finite, got 'inf'"),
-    (_wpl_with(5, 4, 'inf'), r"line 5: field 'param1' must be finite or nan"),
-    (_wpl_with(5, 8, '90.5'), r"line 5: field 'lat' 90.5 deg is not in \[-90, 90\]"),
-    (_wpl_with(5, 9, '-180.5'), r"line 5: field 'lon' -180.5 deg is not in \[-180, 180\]"),
-    (_wpl_with(5, 1, '2'), r"line 5: field 'current' must be 0 or 1, got 2"),
-    (_wpl_with(5, 11, '-1'), r"line 5: field 'autocontinue' must be 0 or 1"),
+    (_wpl_with(5, 8, 'nan'), r"line 5: field 'lat' must be a finite number in \[-90, 90\] deg, "
+                             r'got nan'),
+    (_wpl_with(5, 10, 'inf'), r'line 5: mission item z must be a finite number, got inf'),
+    (_wpl_with(5, 4, 'inf'), r'line 5: mission item param1 must be a finite number or NaN, '
+                             r'got inf'),
+    (_wpl_with(5, 8, '90.5'), r"line 5: field 'lat' must be a finite number in \[-90, 90\] deg, "
+                              r'got 90.5'),
+    (_wpl_with(5, 9, '-180.5'), r"line 5: field 'lon' must be a finite number in \[-180, 180\] "
+                                r'deg, got -180.5'),
+    (_wpl_with(5, 1, '2'), r"line 5: field 'current' must be one of 0, 1, got 2"),
+    (_wpl_with(5, 11, '-1'), r"line 5: field 'autocontinue' must be one of 0, 1, got -1"),
     (_wpl_with(5, 2, '1'), r'line 5: frame 1 is not supported'),
     (_wpl_with(5, 3, '65536'), r'line 5: mission item command must be an integer in'),
     (_wpl_with(2, 3, '22'), r'line 2: index 0 is the home position: expected command 16 '
@@ -481,7 +512,7 @@ def test_wpl_needs_the_profile(tmp_path):
     path.write_text(GOOD_WPL, encoding='utf-8')
     with pytest.raises(InvalidInputError, match=r'does not say its firmware: give the profile'):
         read_mission_file(path)
-    with pytest.raises(InvalidInputError, match=r"unknown vehicle profile 'Px4'"):
+    with pytest.raises(InvalidInputError, match=r"vehicle profile must be one of .*, got 'Px4'"):
         from_wpl(GOOD_WPL, 'Px4')
     # An ArduPilot file needs an item after the home item.
     with pytest.raises(InvalidInputError, match=r'no mission item after the home'):
@@ -519,7 +550,7 @@ def test_export_refuses(to_file):
         (ardu[:1], 'ardupilot', None, r'an ArduPilot mission needs an item after the home'),
         (ardu, 'ardupilot', HomePosition(47.0, 8.0, 500.0),
          r'is not the position of the ArduPilot home item 0'),
-        (px4, 'px5', home, r"unknown vehicle profile 'px5'"),
+        (px4, 'px5', home, r"vehicle profile must be one of .*, got 'px5'"),
         (px4, 'px4', (47.0, 8.0, 0.0), r'home must be a HomePosition'),
         ([items_to_dicts(px4[:1])[0]], 'px4', home, r'mission item 0: expected a MissionItem'),
     ]
@@ -541,8 +572,8 @@ def test_plan_export_refuses_home_item_params_and_bad_speeds():
     for bad in (0.0, math.nan, -1.0, True):
         with pytest.raises(InvalidInputError, match=r'hover_speed_mps must be a finite number'):
             to_qgc_plan(ardu, 'ardupilot', cruise_speed_mps=5.0, hover_speed_mps=bad)
-    with pytest.raises(InvalidInputError, match=r"unknown file format 'kml'; expected one of "
-                                                r'plan, wpl'):
+    with pytest.raises(InvalidInputError, match=r"file format must be one of 'plan', 'wpl', "
+                                                r"got 'kml'"):
         export_mission(tiny_plan(), 'kml')
 
 

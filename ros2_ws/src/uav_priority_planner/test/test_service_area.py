@@ -64,9 +64,11 @@ def test_out_of_range_user_is_reported():
 
 
 @pytest.mark.parametrize('kwargs,match', [
-    ({'x_m': math.nan}, 'x_m must be finite'),
-    ({'w': 0.0}, r'priority w must be in \(0, 1\]'),
-    ({'w': 1.2}, r'priority w must be in \(0, 1\]'),
+    ({'x_m': math.nan}, r'user u: x_m must be a finite number \[m\], got nan'),
+    ({'w': 0.0}, r'user u: priority w must be a finite number in \(0, 1\], got 0.0'),
+    ({'w': 1.2}, r'user u: priority w must be a finite number in \(0, 1\], got 1.2'),
+    ({'w': True}, r'user u: priority w must be a finite number in \(0, 1\], got True'),
+    ({'dwell_s': '3'}, r"user u: dwell_s must be a finite number >= 0 s, got '3'"),
     ({'user_id': ''}, 'non-empty'),
 ])
 def test_bad_users_are_rejected(kwargs, match):

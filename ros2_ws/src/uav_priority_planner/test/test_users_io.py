@@ -33,10 +33,10 @@ def test_json_round_trip_through_csv(tmp_path):
 
 
 @pytest.mark.parametrize('rows,match', [
-    ('a,nan,2,1\n', 'row 1: user a: x_m must be finite'),
-    ('a,1,2,nan\n', 'row 1: user a: w must be finite'),
-    ('a,1,2,1.5\n', r'row 1: user a: priority w must be in \(0, 1\]'),
-    ('a,1,2,0\n', r'row 1: user a: priority w must be in \(0, 1\]'),
+    ('a,nan,2,1\n', r'row 1: user a: x_m must be a finite number \[m\], got nan'),
+    ('a,1,2,nan\n', r'row 1: user a: priority w must be a finite number in \(0, 1\], got nan'),
+    ('a,1,2,1.5\n', r'row 1: user a: priority w must be a finite number in \(0, 1\], got 1.5'),
+    ('a,1,2,0\n', r'row 1: user a: priority w must be a finite number in \(0, 1\], got 0.0'),
     (',1,2,0.5\n', 'row 1: missing id'),
     ('a,1,2,0.5\na,3,4,0.5\n', "row 2: duplicate id 'a'"),
     ('a,x,2,0.5\n', 'row 1: x_m must be a number'),
@@ -77,10 +77,10 @@ def test_optional_dwell_column_and_key(tmp_path):
 
 
 @pytest.mark.parametrize('dwell,match', [
-    ('-1', r'row 2: user b: dwell_s must be >= 0, got -1.0'),
-    ('-0.001', r'row 2: user b: dwell_s must be >= 0'),
-    ('nan', r'row 2: user b: dwell_s must be finite'),
-    ('inf', r'row 2: user b: dwell_s must be finite'),
+    ('-1', r'row 2: user b: dwell_s must be a finite number >= 0 s, got -1.0'),
+    ('-0.001', r'row 2: user b: dwell_s must be a finite number >= 0 s, got -0.001'),
+    ('nan', r'row 2: user b: dwell_s must be a finite number >= 0 s, got nan'),
+    ('inf', r'row 2: user b: dwell_s must be a finite number >= 0 s, got inf'),
     ('10 s', r"row 2: dwell_s must be a number, got '10 s'"),
 ])
 def test_bad_dwell_is_named_with_file_and_row(tmp_path, dwell, match):
@@ -93,7 +93,31 @@ def test_bad_dwell_is_named_with_file_and_row(tmp_path, dwell, match):
 def test_bad_dwell_in_json_is_named(tmp_path):
     f = tmp_path / 'u.json'
     f.write_text(json.dumps({'users': [{'id': 'a', 'x_m': 0, 'y_m': 0, 'w': 1, 'dwell_s': [1]}]}))
-    with pytest.raises(InvalidInputError, match=r'u.json, row 1: dwell_s must be a number'):
+    with pytest.raises(InvalidInputError,
+                       match=r'u.json, row 1: user a: dwell_s must be a finite number >= 0 s, '
+                             r'got \[1\]'):
+        read_users(f, ORIGIN)
+
+
+@pytest.mark.parametrize('row,match', [
+    ({'lat': 95, 'lon': 8}, r'row 1: lat must be a finite number in \[-90, 90\] deg, got 95'),
+    ({'lat': 60, 'lon': 'east'}, r"row 1: lon must be a number, got 'east'"),
+    ({'lat': 60, 'lon': [8]}, r'row 1: lon must be a finite number in \[-180, 180\] deg'),
+    ({'x_m': 0, 'y_m': True}, r'row 1: user a: y_m must be a finite number \[m\], got True'),
+])
+def test_bad_json_positions_are_named(tmp_path, row, match):
+    f = tmp_path / 'u.json'
+    f.write_text(json.dumps([{'id': 'a', 'w': 0.5, **row}]))
+    with pytest.raises(InvalidInputError, match=f'u.json, {match}'):
+        read_users(f, ORIGIN)
+
+
+def test_json_numbers_may_be_quoted_but_not_booleans(tmp_path):
+    f = tmp_path / 'u.json'
+    f.write_text(json.dumps([{'id': 'a', 'x_m': '1.5', 'y_m': -2, 'w': '0.5'}]))
+    assert read_users(f, ORIGIN) == [GroundUser('a', 1.5, -2.0, 0.0, 0.5)]
+    f.write_text(json.dumps([{'id': 'a', 'x_m': 0, 'y_m': 0, 'w': True}]))
+    with pytest.raises(InvalidInputError, match=r'user a: priority w must be a finite number'):
         read_users(f, ORIGIN)
 
 

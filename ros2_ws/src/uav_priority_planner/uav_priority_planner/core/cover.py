@@ -34,6 +34,10 @@ from typing import List, Sequence, Tuple
 import numpy as np
 import shapely
 
+from .constants import (AREA_SUM_ABS_M2, AREA_SUM_REL_TOL, AXIS_ALIGN_TOL, MIN_CUBOID_SIDE_M,
+                        SLIVER_REL, UNION_REL_TOL)
+from .validate import integer, real
+
 #: A split must remove at least this fraction of the footprint's area from the cover.
 MIN_GAIN = 0.01
 
@@ -42,12 +46,6 @@ MAX_REFLEX = 16
 
 #: Edges closer than this to the rectangle's axes give no cut of their own [rad].
 SNAP_RAD = math.radians(3.0)
-
-#: Parts smaller than this fraction of the split piece are merged back into a neighbour.
-_SLIVER = 1e-9
-
-#: Smallest rectangle side [m] (degenerate footprints get a thin, not an empty, cuboid).
-MIN_SIDE_M = 1e-3
 
 
 @dataclass(frozen=True)
@@ -113,10 +111,9 @@ def cover_polygon(polygon: shapely.Polygon, tolerance: float = 0.15,
     """
     if not isinstance(polygon, shapely.Polygon) or polygon.is_empty or polygon.area <= 0.0:
         raise ValueError('cover_polygon needs a non-empty polygon')
-    if not (tolerance >= 0.0) or int(max_rects) < 1:
-        raise ValueError(f'cover_polygon: tolerance {tolerance} must be >= 0 and max_rects '
-                         f'{max_rects} >= 1')
-    max_rects = int(max_rects)
+    tolerance = real(tolerance, 'cover_polygon: tolerance', lo=0.0, inf_ok=True,
+                     error=ValueError)
+    max_rects = integer(int(max_rects), 'cover_polygon: max_rects', lo=1, error=ValueError)
     area = polygon.area
     pieces = [_Piece(polygon, area, _mrr_area(polygon))]
     while len(pieces) < max_rects:
@@ -197,7 +194,7 @@ def enclosing_rect(geom: shapely.Geometry) -> Tuple[float, float, float, float, 
     -------
     tuple of float
         (centre x, centre y, length, width, yaw): length along the axis at ``yaw`` [rad]
-        from east; sides below MIN_SIDE_M grow to it about the centre.
+        from east; sides below MIN_CUBOID_SIDE_M grow to it about the centre.
 
     """
     return _rect_of(geom)
@@ -216,8 +213,8 @@ def _rect_of(geom) -> Tuple[float, float, float, float, float]:
     a0, a1, b0, b1 = a.min(), a.max(), b.min(), b.max()
     length, width = a1 - a0, b1 - b0
     am, bm = (a0 + a1) / 2.0, (b0 + b1) / 2.0
-    # Sides below MIN_SIDE_M grow about the centre (the rectangle still contains geom).
-    length, width = max(length, MIN_SIDE_M), max(width, MIN_SIDE_M)
+    # Sides below MIN_CUBOID_SIDE_M grow about the centre (the rectangle still contains geom).
+    length, width = max(length, MIN_CUBOID_SIDE_M), max(width, MIN_CUBOID_SIDE_M)
     cx = origin[0] + am * c - bm * s
     cy = origin[1] + am * s + bm * c
     return float(cx), float(cy), float(length), float(width), float(yaw)
@@ -342,10 +339,10 @@ def _single_split(piece: _Piece, budget: int, min_gain: float):
     sides_of = []
     general = []
     for i in range(len(p)):
-        if along[i] > 1.0 - 1e-12:  # horizontal in the turned frame
+        if along[i] > 1.0 - AXIS_ALIGN_TOL:  # horizontal in the turned frame
             y0 = tp[i, 1]
             rects = ((bx0 - pad, by0 - pad, bx1 + pad, y0), (bx0 - pad, y0, bx1 + pad, by1 + pad))
-        elif along[i] < 1e-12:  # vertical
+        elif along[i] < AXIS_ALIGN_TOL:  # vertical
             x0 = tp[i, 0]
             rects = ((bx0 - pad, by0 - pad, x0, by1 + pad), (x0, by0 - pad, bx1 + pad, by1 + pad))
         else:
@@ -366,8 +363,8 @@ def _single_split(piece: _Piece, budget: int, min_gain: float):
     parts, index = shapely.get_parts(sides, return_index=True)
     polygonal = shapely.get_type_id(parts) == 3
     parts, index = parts[polygonal], index[polygonal] // 2
-    real = shapely.area(parts) > _SLIVER * piece.area
-    counts = np.bincount(index[real], minlength=k)
+    solid = shapely.area(parts) > SLIVER_REL * piece.area
+    counts = np.bincount(index[solid], minlength=k)
     rect_sums = np.bincount(index, weights=shapely.area(
         _mrr(parts)), minlength=k)
     gains = piece.rect_area - rect_sums
@@ -404,8 +401,8 @@ def _half_planes(p: np.ndarray, d: np.ndarray, geom) -> np.ndarray:
 
 def _tidy_parts(polys, piece_area: float) -> List[shapely.Polygon]:
     """Return the polygons of a cut, each sliver merged into its nearest neighbour."""
-    big = [g for g in polys if g.area > _SLIVER * piece_area]
-    small = [g for g in polys if g.area <= _SLIVER * piece_area]
+    big = [g for g in polys if g.area > SLIVER_REL * piece_area]
+    small = [g for g in polys if g.area <= SLIVER_REL * piece_area]
     for sliver in small:
         if not big:
             big.append(sliver)
@@ -422,7 +419,7 @@ def _tidy_parts(polys, piece_area: float) -> List[shapely.Polygon]:
 def _tiles(parts: Sequence[shapely.Polygon], area: float) -> bool:
     """Whether the parts' areas add up to ``area`` (no part lost by the overlay)."""
     return abs(float(np.sum(shapely.area(np.array(parts, dtype=object)))) - area) \
-        <= 1e-9 * area + 1e-12
+        <= AREA_SUM_REL_TOL * area + AREA_SUM_ABS_M2
 
 
 def union_polygons(geoms: Sequence[shapely.Geometry]) -> Tuple[shapely.Geometry, bool]:
@@ -430,9 +427,9 @@ def union_polygons(geoms: Sequence[shapely.Geometry]) -> Tuple[shapely.Geometry,
     Return the union of polygons, checked to cover every input.
 
     GEOS's unary union can drop an input polygon (libgeos/geos#965 and kin). The union is
-    accepted if every input lies within it grown by 1e-9 of the inputs' extent (a predicate
-    test, not an overlay); else the pairwise fold of unions is tried, then a union snapped to
-    a 1e-9-of-extent grid (checked within ten grid cells).
+    accepted if every input lies within it grown by ``UNION_REL_TOL`` (1e-9) of the inputs'
+    extent (a predicate test, not an overlay); else the pairwise fold of unions is tried, then
+    a union snapped to a grid of that size (checked within ten grid cells).
 
     Parameters
     ----------
@@ -462,13 +459,13 @@ def union_polygons(geoms: Sequence[shapely.Geometry]) -> Tuple[shapely.Geometry,
 
     attempts = (lambda: shapely.union_all(geoms),
                 lambda: functools.reduce(shapely.union, geoms),
-                lambda: shapely.union_all(geoms, grid_size=1e-9 * extent))
+                lambda: shapely.union_all(geoms, grid_size=UNION_REL_TOL * extent))
     union = None
     for k, attempt in enumerate(attempts):
         try:
             union = attempt()
         except shapely.errors.GEOSException:
             continue
-        if covers(union, 1e-9 if k < 2 else 1e-8):
+        if covers(union, UNION_REL_TOL if k < 2 else 10.0 * UNION_REL_TOL):
             return union, True
     return (union if union is not None else shapely.Polygon()), False

@@ -6,13 +6,11 @@ geodetic origin. Conversions are exact (pymap3d's ellipsoidal formulas), vectori
 """
 
 from dataclasses import dataclass
-import math
-from numbers import Real
 
 import numpy as np
 import pymap3d
 
-from .errors import InvalidInputError
+from .validate import finite_array, real
 
 _WGS84 = pymap3d.Ellipsoid.from_name('wgs84')
 
@@ -38,13 +36,10 @@ class GeodeticOrigin:
     alt_m: float = 0.0
 
     def __post_init__(self) -> None:
-        for name, lo, hi in (('lat_deg', -90.0, 90.0), ('lon_deg', -180.0, 180.0),
-                             ('alt_m', -1e4, 1e5)):
-            value = getattr(self, name)
-            if not isinstance(value, Real) or not math.isfinite(value) or not lo <= value <= hi:
-                raise InvalidInputError(
-                    f'origin {name} must be a finite number in [{lo}, {hi}], got {value!r}')
-            object.__setattr__(self, name, float(value))
+        for name, lo, hi, unit in (('lat_deg', -90.0, 90.0, 'deg'),
+                                   ('lon_deg', -180.0, 180.0, 'deg'), ('alt_m', -1e4, 1e5, 'm')):
+            object.__setattr__(self, name, real(getattr(self, name), f'origin {name}', lo=lo,
+                                                hi=hi, unit=unit))
 
     def to_dict(self) -> dict:
         """Return the origin as a plain dict (the plan file's ``origin``)."""
@@ -75,10 +70,9 @@ def geodetic_to_enu(lat_deg, lon_deg, alt_m, origin: GeodeticOrigin):
         If a coordinate is not finite or a latitude/longitude is out of range.
 
     """
-    lat = np.asarray(lat_deg, dtype=float)
-    lon = np.asarray(lon_deg, dtype=float)
-    alt = np.asarray(alt_m, dtype=float)
-    _check_geodetic(lat, lon, alt)
+    lat = finite_array(lat_deg, 'latitude', None, lo=-90.0, hi=90.0, unit='deg')
+    lon = finite_array(lon_deg, 'longitude', None, lo=-180.0, hi=180.0, unit='deg')
+    alt = finite_array(alt_m, 'ellipsoidal height', None, unit='m')
     x, y, z = pymap3d.geodetic2enu(lat, lon, alt, origin.lat_deg, origin.lon_deg, origin.alt_m,
                                    ell=_WGS84, deg=True)
     return np.asarray(x), np.asarray(y), np.asarray(z)
@@ -106,20 +100,8 @@ def enu_to_geodetic(x_m, y_m, z_m, origin: GeodeticOrigin):
         If a coordinate is not finite.
 
     """
-    x = np.asarray(x_m, dtype=float)
-    y = np.asarray(y_m, dtype=float)
-    z = np.asarray(z_m, dtype=float)
-    if not (np.all(np.isfinite(x)) and np.all(np.isfinite(y)) and np.all(np.isfinite(z))):
-        raise InvalidInputError('ENU coordinates must be finite')
+    x, y, z = (finite_array(v, f'ENU {name}', None, unit='m')
+               for v, name in ((x_m, 'x'), (y_m, 'y'), (z_m, 'z')))
     lat, lon, alt = pymap3d.enu2geodetic(x, y, z, origin.lat_deg, origin.lon_deg, origin.alt_m,
                                          ell=_WGS84, deg=True)
     return np.asarray(lat), np.asarray(lon), np.asarray(alt)
-
-
-def _check_geodetic(lat: np.ndarray, lon: np.ndarray, alt: np.ndarray) -> None:
-    if not (np.all(np.isfinite(lat)) and np.all(np.isfinite(lon)) and np.all(np.isfinite(alt))):
-        raise InvalidInputError('geodetic coordinates must be finite')
-    if np.any(np.abs(lat) > 90.0):
-        raise InvalidInputError('latitude must be in [-90, 90] deg')
-    if np.any(np.abs(lon) > 180.0):
-        raise InvalidInputError('longitude must be in [-180, 180] deg')

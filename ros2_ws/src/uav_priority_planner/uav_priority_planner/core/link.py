@@ -17,14 +17,12 @@ from scipy.special import erfc, lambertw, ndtri
 
 from .config import LinkConfig
 from .constants import SPEED_OF_LIGHT_MPS
-from .errors import InvalidInputError
+from .validate import finite_array
 
 
 def _check_w(w) -> np.ndarray:
-    arr = np.asarray(w, dtype=float)
-    if not np.all(np.isfinite(arr)) or np.any(arr <= 0.0) or np.any(arr > 1.0):
-        raise InvalidInputError(f'priority w must be finite and in (0, 1], got {w!r}')
-    return arr
+    """Return priorities (a scalar or an array) as floats, checked: finite, in (0, 1]."""
+    return finite_array(w, 'priority w', None, lo=0.0, hi=1.0, lo_open=True)
 
 
 def required_ber(w, link: LinkConfig):
@@ -60,9 +58,7 @@ def snr_at_distance(d_m, link: LinkConfig):
         Link parameters.
 
     """
-    d = np.asarray(d_m, dtype=float)
-    if np.any(~np.isfinite(d)) or np.any(d <= 0.0):
-        raise InvalidInputError('distance d_m must be finite and > 0')
+    d = finite_array(d_m, 'distance d_m', None, lo=0.0, lo_open=True, unit='m')
     gain_db = link.uav_antenna_gain_dbi + link.user_antenna_gain_dbi
     fspl = (4.0 * math.pi * d * link.carrier_frequency_hz / SPEED_OF_LIGHT_MPS) ** 2
     absorption = 10.0 ** (link.absorption_db_per_km * d / 1e4)

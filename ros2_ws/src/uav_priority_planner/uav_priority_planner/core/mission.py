@@ -45,15 +45,16 @@ compares equal, field by field, with what a vehicle receives.
 
 from dataclasses import dataclass, fields
 import math
-from numbers import Integral, Real
 import struct
 from typing import Iterable, Sequence
 
 import numpy as np
 
+from .constants import HOLD_ROUNDING_EPS_S, STATION_MATCH_M
 from .errors import InvalidInputError
 from .frames import enu_to_geodetic
 from .plan import Plan
+from .validate import choice, finite_array, integer, is_integer, real
 
 # MAVLink enum values, from message_definitions/v1.0/common.xml (names as there).
 #: MAV_FRAME_GLOBAL: WGS84, altitude above mean sea level (the frame files write for 5).
@@ -93,11 +94,6 @@ FRAMES = {'relative': MAV_FRAME_GLOBAL_RELATIVE_ALT_INT, 'amsl': MAV_FRAME_GLOBA
 #: How a mission ends: NAV_LAND at the station, or NAV_RETURN_TO_LAUNCH.
 ENDINGS = ('land', 'rtl')
 
-# How far [m] (horizontally) the first and last waypoints may be from the station.
-_STATION_TOLERANCE_M = 1e-3
-# Float noise [s] forgiven when an ArduPilot hold is rounded up to whole seconds: a dwell
-# of 3 s that arithmetic made 3.0000000001 s holds 3 s, not 4 (see the module docstring).
-_HOLD_ROUNDING_EPS_S = 1e-6
 # Longest ArduPilot hold [s]: it stores NAV_WAYPOINT param1 as a uint16.
 _ARDUPILOT_MAX_HOLD_S = 0xFFFF
 
@@ -134,7 +130,8 @@ class MissionItem:
     Raises
     ------
     InvalidInputError
-        If a field is not a number of its kind or out of range (the message names it).
+        If a field is not a number of its kind or out of range (the message names it:
+        ``mission item z must be ...``; a bool is no number).
 
     """
 
@@ -154,17 +151,12 @@ class MissionItem:
 
     def __post_init__(self) -> None:
         for name, lo, hi in _INT_FIELDS:
-            value = getattr(self, name)
-            if not isinstance(value, Integral) or not lo <= value <= hi:
-                raise InvalidInputError(
-                    f'mission item {name} must be an integer in [{lo}, {hi}], got {value!r}')
-            object.__setattr__(self, name, int(value))
+            object.__setattr__(self, name, integer(getattr(self, name), f'mission item {name}',
+                                                   lo=lo, hi=hi))
         for name in _FLOAT_FIELDS:
-            value = getattr(self, name)
-            if not isinstance(value, Real) or isinstance(value, bool):
-                raise InvalidInputError(f'mission item {name} must be a number, got {value!r}')
-            value = float(value)
-            if math.isnan(value) and name in _PARAM_FIELDS:
+            value = real(getattr(self, name), f'mission item {name}',
+                         nan_ok=name in _PARAM_FIELDS)
+            if math.isnan(value):
                 object.__setattr__(self, name, math.nan)
                 continue
             try:
@@ -207,16 +199,11 @@ class HomePosition:
     alt_amsl_m: float
 
     def __post_init__(self) -> None:
-        for name, lo, hi in (('lat_deg', -90.0, 90.0), ('lon_deg', -180.0, 180.0),
-                             ('alt_amsl_m', None, None)):
-            value = getattr(self, name)
-            if (not isinstance(value, Real) or isinstance(value, bool)
-                    or not math.isfinite(value)
-                    or (lo is not None and not lo <= value <= hi)):
-                limits = f' in [{lo:g}, {hi:g}]' if lo is not None else ''
-                raise InvalidInputError(
-                    f'home {name} must be a finite number{limits}, got {value!r}')
-            object.__setattr__(self, name, float(value))
+        for name, lo, hi, unit in (('lat_deg', -90.0, 90.0, 'deg'),
+                                   ('lon_deg', -180.0, 180.0, 'deg'),
+                                   ('alt_amsl_m', None, None, 'm')):
+            object.__setattr__(self, name, real(getattr(self, name), f'home {name}', lo=lo,
+                                                hi=hi, unit=unit))
 
     @classmethod
     def from_item(cls, item: MissionItem) -> 'HomePosition':
@@ -231,13 +218,11 @@ def check_profile(profile: str) -> str:
     Raises
     ------
     InvalidInputError
-        Naming the value and the allowed ones.
+        Naming the value and the allowed ones (``vehicle profile must be one of 'px4',
+        'ardupilot', got 'apm'``).
 
     """
-    if not isinstance(profile, str) or profile not in PROFILES:
-        raise InvalidInputError(
-            f'unknown vehicle profile {profile!r}; expected one of {", ".join(PROFILES)}')
-    return profile
+    return choice(profile, 'vehicle profile', PROFILES)
 
 
 def hold_time_s(dwell_s: float, profile: str) -> float:
@@ -250,7 +235,7 @@ def hold_time_s(dwell_s: float, profile: str) -> float:
         The waypoint's dwell [s], finite and >= 0.
     profile
         ``'px4'``: the dwell as it is; ``'ardupilot'``: rounded up to whole seconds,
-        forgiving 1e-6 s of float noise.
+        forgiving ``HOLD_ROUNDING_EPS_S`` (1e-6 s) of float noise.
 
     Raises
     ------
@@ -259,20 +244,17 @@ def hold_time_s(dwell_s: float, profile: str) -> float:
 
     """
     check_profile(profile)
-    if not (isinstance(dwell_s, Real) and not isinstance(dwell_s, bool)
-            and math.isfinite(dwell_s) and dwell_s >= 0.0):
-        raise InvalidInputError(f'dwell_s must be finite and >= 0 [s], got {dwell_s!r}')
+    dwell_s = real(dwell_s, 'dwell_s', lo=0.0, unit='s')
     if profile == 'ardupilot':
-        return float(max(0, math.ceil(float(dwell_s) - _HOLD_ROUNDING_EPS_S)))
-    return float(dwell_s)
+        return float(max(0, math.ceil(dwell_s - HOLD_ROUNDING_EPS_S)))
+    return dwell_s
 
 
 def _check_frame(frame) -> int:
     """Return the MAV_FRAME of ``frame`` (a value or a name of :data:`FRAMES`)."""
     if isinstance(frame, str) and frame in FRAMES:
         return FRAMES[frame]
-    if (isinstance(frame, Integral) and not isinstance(frame, bool)
-            and int(frame) in FRAMES.values()):
+    if is_integer(frame) and int(frame) in FRAMES.values():
         return int(frame)
     allowed = ', '.join(f'{value} ({name!r})' for name, value in FRAMES.items())
     raise InvalidInputError(f'unknown mission frame {frame!r}; expected one of {allowed}')
@@ -319,19 +301,11 @@ def mission_items_from_plan(plan: Plan, acceptance_radius_m: float = 2.0, *,
     """
     check_profile(profile)
     frame = _check_frame(frame)
-    if not isinstance(end, str) or end not in ENDINGS:
-        raise InvalidInputError(
-            f'unknown mission end {end!r}; expected one of {", ".join(ENDINGS)}')
-    if not (isinstance(acceptance_radius_m, Real) and math.isfinite(acceptance_radius_m)
-            and acceptance_radius_m >= 0.0):
-        raise InvalidInputError(
-            f'acceptance_radius_m must be finite and >= 0, got {acceptance_radius_m!r}')
-    speed = plan.speed_mps
-    if not (isinstance(speed, Real) and math.isfinite(speed) and speed > 0.0):
-        raise InvalidInputError(f'plan speed_mps must be finite and > 0, got {speed!r}')
-    station = tuple(plan.station_m)
-    if len(station) != 3 or not all(isinstance(c, Real) and math.isfinite(c) for c in station):
-        raise InvalidInputError(f'plan station must be 3 finite coordinates, got {station!r}')
+    choice(end, 'mission end', ENDINGS)
+    acceptance_radius_m = real(acceptance_radius_m, 'acceptance_radius_m', lo=0.0, unit='m')
+    speed = real(plan.speed_mps, 'plan speed_mps', lo=0.0, lo_open=True, unit='m/s')
+    station = tuple(float(c) for c in finite_array(plan.station_m, 'plan station', (3,),
+                                                   unit='m'))
     waypoints = tuple(plan.waypoints)
     if len(waypoints) < 3:
         raise InvalidInputError(
@@ -339,12 +313,10 @@ def mission_items_from_plan(plan: Plan, acceptance_radius_m: float = 2.0, *,
             'airborne waypoint and the station again')
     for index, wp in enumerate(waypoints):
         for name in ('x_m', 'y_m', 'z_m'):
-            value = getattr(wp, name)
-            if not (isinstance(value, Real) and math.isfinite(value)):
-                raise InvalidInputError(f'waypoint {index}: {name} is not finite ({value!r})')
+            real(getattr(wp, name), f'waypoint {index}: {name}', unit='m')
     for index in (0, len(waypoints) - 1):
         wp = waypoints[index]
-        if max(abs(wp.x_m - station[0]), abs(wp.y_m - station[1])) > _STATION_TOLERANCE_M:
+        if max(abs(wp.x_m - station[0]), abs(wp.y_m - station[1])) > STATION_MATCH_M:
             raise InvalidInputError(
                 f'waypoint {index}: expected the station at x, y = {station[:2]} m, got '
                 f'{(wp.x_m, wp.y_m)}')
@@ -372,17 +344,12 @@ def mission_items_from_plan(plan: Plan, acceptance_radius_m: float = 2.0, *,
     lon = np.atleast_1d(lon)
     for index in range(len(xyz)):
         what = 'station' if index == len(waypoints) else f'waypoint {index}'
-        if not (math.isfinite(lat[index]) and -90.0 <= lat[index] <= 90.0):
-            raise InvalidInputError(f'{what}: latitude {lat[index]!r} deg is not in [-90, 90]')
-        if not (math.isfinite(lon[index]) and -180.0 <= lon[index] <= 180.0):
-            raise InvalidInputError(
-                f'{what}: longitude {lon[index]!r} deg is not in [-180, 180]')
+        real(lat[index], f'{what}: latitude', lo=-90.0, hi=90.0, unit='deg')
+        real(lon[index], f'{what}: longitude', lo=-180.0, hi=180.0, unit='deg')
     rel_alt = [wp.z_m - station[2] for wp in waypoints]
     for index in range(1, len(waypoints) - 1):
-        if not (math.isfinite(rel_alt[index]) and rel_alt[index] >= 0.0):
-            raise InvalidInputError(
-                f'waypoint {index}: altitude relative to the station {rel_alt[index]!r} m '
-                'must be finite and >= 0')
+        real(rel_alt[index], f'waypoint {index}: altitude relative to the station', lo=0.0,
+             unit='m')
     station_amsl_m = station[2] + plan.origin.alt_m
     if frame == MAV_FRAME_GLOBAL_RELATIVE_ALT_INT:
         alt = rel_alt

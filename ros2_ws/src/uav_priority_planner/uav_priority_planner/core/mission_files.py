@@ -26,7 +26,12 @@ documentation, docs.qgroundcontrol.com, "Plan File Format"; mavlink.io "File For
 - **Numbers.** Latitude and longitude are written in degrees (the double nearest x / 1e7) and read
   back as ``round(deg * 1e7)``; params and altitudes are float32 values, written as the
   shortest decimal that reads back to the same float32. NaN params are ``null`` in a
-  ``.plan`` and ``nan`` in WPL; latitude, longitude and altitude must be finite.
+  ``.plan`` and ``nan`` in WPL; latitude, longitude and altitude must be finite. The readers
+  turn a file's values into numbers (WPL text, a JSON ``3.0`` for an integer) and check
+  what is the file's own (its frames, a WPL ``current`` of 0 or 1, latitude and longitude,
+  which become degE7); :class:`.mission.MissionItem` and :class:`.mission.HomePosition`
+  check the rest, and the message says the line or item (``mission.items[3]: mission item
+  z must be a finite number, got None``).
 - **Not in the files.** ``current`` (a ``.plan`` has none; WPL marks the home line): import
   sets it on seq 0 only, as :func:`.mission.mission_items_from_plan` does, and export refuses
   items that do otherwise. ``mission_type`` is 0 (a flight mission). ``doJumpId`` is written
@@ -40,7 +45,6 @@ So export -> import gives the same items (:meth:`.mission.MissionItem.same_as`) 
 from dataclasses import dataclass
 import json
 import math
-from numbers import Integral, Real
 from typing import Optional, Sequence
 
 import numpy as np
@@ -51,6 +55,7 @@ from .mission import (
     MAV_FRAME_GLOBAL_INT, MAV_FRAME_GLOBAL_RELATIVE_ALT, MAV_FRAME_GLOBAL_RELATIVE_ALT_INT,
     MAV_FRAME_MISSION, MAV_MISSION_TYPE_MISSION, mission_items_from_plan, MissionItem)
 from .plan import Plan
+from .validate import boolean, choice, integer, parse_number, real
 
 #: ``mission.firmwareType`` of each profile (MAV_AUTOPILOT_PX4, MAV_AUTOPILOT_ARDUPILOTMEGA).
 FIRMWARE_TYPES = {'px4': 12, 'ardupilot': 3}
@@ -158,13 +163,6 @@ def _checked_items(items: Sequence[MissionItem], profile: str, home: Optional[Ho
     return items, home
 
 
-def _check_speed(name: str, value) -> float:
-    if not (isinstance(value, Real) and not isinstance(value, bool) and math.isfinite(value)
-            and value > 0.0):
-        raise InvalidInputError(f'{name} must be a finite number > 0, got {value!r}')
-    return float(value)
-
-
 def to_qgc_plan(items: Sequence[MissionItem], profile: str,
                 home: Optional[HomePosition] = None, *, cruise_speed_mps: float,
                 hover_speed_mps: float) -> dict:
@@ -191,8 +189,8 @@ def to_qgc_plan(items: Sequence[MissionItem], profile: str,
 
     """
     items, home = _checked_items(items, profile, home, 'plan')
-    cruise = _check_speed('cruise_speed_mps', cruise_speed_mps)
-    hover = _check_speed('hover_speed_mps', hover_speed_mps)
+    cruise = real(cruise_speed_mps, 'cruise_speed_mps', lo=0.0, lo_open=True, unit='m/s')
+    hover = real(hover_speed_mps, 'hover_speed_mps', lo=0.0, lo_open=True, unit='m/s')
     written = items[1:] if profile == 'ardupilot' else items
     rows = []
     for jump_id, item in enumerate(written, start=1):
@@ -233,42 +231,30 @@ def qgc_plan_text(data: dict) -> str:
     return json.dumps(data, indent=4, sort_keys=True, allow_nan=False) + '\n'
 
 
-def _integer(value, where: str, lo: int, hi: int) -> int:
-    if isinstance(value, bool) or not (
-            isinstance(value, Integral) or (isinstance(value, float) and value.is_integer())):
-        raise InvalidInputError(f'{where} must be an integer, got {value!r}')
-    if not lo <= int(value) <= hi:
-        raise InvalidInputError(f'{where} must be in [{lo}, {hi}], got {value!r}')
-    return int(value)
+def _json_integer(value, where: str, lo: Optional[int] = None, hi: Optional[int] = None) -> int:
+    """Return a JSON integer (``3`` or ``3.0``: JSON has one number type), within [lo, hi]."""
+    return integer(value, where, lo=lo, hi=hi, whole_float=True)
 
 
-def _number(value, where: str, nan_ok: bool) -> float:
-    if value is None and nan_ok:
-        return math.nan
-    if isinstance(value, bool) or not isinstance(value, Real):
-        raise InvalidInputError(
-            f'{where} must be a number{" or null" if nan_ok else ""}, got {value!r}')
-    value = float(value)
-    if not (math.isfinite(value) or (nan_ok and math.isnan(value))):
-        raise InvalidInputError(f'{where} must be finite, got {value!r}')
-    return value
+def _item(seq: int, frame: int, command, autocontinue, params: Sequence, where: str,
+          lat_name: str = 'latitude', lon_name: str = 'longitude') -> MissionItem:
+    """
+    Return the MissionItem of a file's item (frame as in the file); errors name ``where``.
 
-
-def _item(seq: int, frame: int, command: int, autocontinue: int, params: Sequence[float],
-          where: str, lat_name: str = 'latitude', lon_name: str = 'longitude') -> MissionItem:
-    """Return the MissionItem of a file's item (frame as in the file); errors name ``where``."""
+    The file's own rules are checked here (a frame files are written in; latitude and
+    longitude, which become degE7 integers, finite and in range but for MAV_FRAME_MISSION);
+    MissionItem checks the rest (params, z, command, autocontinue).
+    """
     if frame not in _ITEM_FRAME:
         raise InvalidInputError(
             f'{where}: frame {frame} is not supported (expected one of {sorted(_ITEM_FRAME)}: '
             'global AMSL, global relative, mission)')
     item_frame = _ITEM_FRAME[frame]
-    lat, lon = params[4], params[5]
-    if item_frame != MAV_FRAME_MISSION:
-        if not -90.0 <= lat <= 90.0:
-            raise InvalidInputError(f'{where}: {lat_name} {lat!r} deg is not in [-90, 90]')
-        if not -180.0 <= lon <= 180.0:
-            raise InvalidInputError(f'{where}: {lon_name} {lon!r} deg is not in [-180, 180]')
+    lat_range, lon_range = ({}, {}) if item_frame == MAV_FRAME_MISSION else (
+        {'lo': -90.0, 'hi': 90.0}, {'lo': -180.0, 'hi': 180.0})
     try:
+        lat = real(params[4], lat_name, unit='deg', **lat_range)
+        lon = real(params[5], lon_name, unit='deg', **lon_range)
         return MissionItem(seq=seq, frame=item_frame, command=command, current=int(seq == 0),
                            autocontinue=autocontinue, param1=params[0], param2=params[1],
                            param3=params[2], param4=params[3], x=round(lat * DEG_E7),
@@ -337,19 +323,18 @@ def from_qgc_plan(data, profile: Optional[str] = None) -> MissionFile:
     for key in ('firmwareType', 'plannedHomePosition', 'items'):
         if key not in mission:
             raise InvalidInputError(f'mission.{key} is missing')
-    profile = _profile_of(_integer(mission['firmwareType'], 'mission.firmwareType', 0, 255),
+    profile = _profile_of(_json_integer(mission['firmwareType'], 'mission.firmwareType', 0, 255),
                           profile)
     speeds = []
     for key in ('cruiseSpeed', 'hoverSpeed'):
         value = mission.get(key)
-        speeds.append(None if value is None else _number(value, f'mission.{key}', False))
+        speeds.append(None if value is None else real(value, f'mission.{key}', unit='m/s'))
     where = 'mission.plannedHomePosition'
     raw_home = mission['plannedHomePosition']
     if not isinstance(raw_home, list) or len(raw_home) != 3:
         raise InvalidInputError(f'{where} must be [lat, lon, AMSL alt], got {raw_home!r}')
     try:
-        home = HomePosition(*(_number(v, f'{where}[{i}]', False)
-                              for i, v in enumerate(raw_home)))
+        home = HomePosition(*raw_home)
     except InvalidInputError as err:
         raise InvalidInputError(f'{where}: {err}') from err
     rows = mission['items']
@@ -368,20 +353,18 @@ def from_qgc_plan(data, profile: Optional[str] = None) -> MissionFile:
         for key in ('autoContinue', 'command', 'frame', 'params'):
             if key not in row:
                 raise InvalidInputError(f'{where}: key {key!r} is missing')
-        if not isinstance(row['autoContinue'], bool):
-            raise InvalidInputError(
-                f'{where}.autoContinue must be true or false, got {row["autoContinue"]!r}')
+        auto = boolean(row['autoContinue'], f'{where}.autoContinue')
         if 'doJumpId' in row:
-            _integer(row['doJumpId'], f'{where}.doJumpId', -1, 2 ** 31 - 1)
+            _json_integer(row['doJumpId'], f'{where}.doJumpId', -1, 2 ** 31 - 1)
         params = row['params']
         if not isinstance(params, list) or len(params) != 7:
             raise InvalidInputError(f'{where}.params must be a list of 7 numbers, got '
                                     f'{params!r}')
-        values = [_number(v, f'{where}.params[{i}]', i < 4) for i, v in enumerate(params)]
-        items.append(_item(index + offset, _integer(row['frame'], f'{where}.frame', 0, 255),
-                           _integer(row['command'], f'{where}.command', 0, 0xFFFF),
-                           int(row['autoContinue']), values, where,
-                           'params[4] (latitude)', 'params[5] (longitude)'))
+        # null is NaN (unset) for param1..4; MissionItem checks every value.
+        values = [math.nan if v is None and i < 4 else v for i, v in enumerate(params)]
+        items.append(_item(index + offset, _json_integer(row['frame'], f'{where}.frame'),
+                           _json_integer(row['command'], f'{where}.command'), int(auto),
+                           values, where, 'params[4] (latitude)', 'params[5] (longitude)'))
     return MissionFile(profile, home, tuple(items), speeds[0], speeds[1])
 
 
@@ -463,34 +446,19 @@ def from_wpl(text: str, profile: str) -> MissionFile:
             raise InvalidInputError(
                 f'{where}: expected {len(_WPL_FIELDS)} fields ({", ".join(_WPL_FIELDS)}), got '
                 f'{len(fields)}')
-        row = {}
-        for name, field in zip(_WPL_FIELDS, fields):
-            if name in ('index', 'current', 'frame', 'command', 'autocontinue'):
-                try:
-                    row[name] = int(field)
-                except ValueError:
-                    raise InvalidInputError(
-                        f'{where}: field {name!r} must be an integer, got {field!r}') from None
-            else:
-                try:
-                    value = float(field)
-                except ValueError:
-                    raise InvalidInputError(
-                        f'{where}: field {name!r} must be a number, got {field!r}') from None
-                if not math.isfinite(value) and not (name.startswith('param')
-                                                     and math.isnan(value)):
-                    raise InvalidInputError(
-                        f'{where}: field {name!r} must be finite'
-                        f'{" or nan" if name.startswith("param") else ""}, got {field!r}')
-                row[name] = value
+        # The text becomes numbers here; what they must be is checked where they are used.
+        try:
+            row = {name: parse_number(field, f'field {name!r}', int if name in (
+                'index', 'current', 'frame', 'command', 'autocontinue') else float)
+                for name, field in zip(_WPL_FIELDS, fields)}
+            for name in ('current', 'autocontinue'):
+                choice(row[name], f'field {name!r}', (0, 1))
+        except InvalidInputError as err:
+            raise InvalidInputError(f'{where}: {err}') from err
         if row['index'] != index:
             raise InvalidInputError(
                 f"{where}: field 'index' is {row['index']}, expected {index} (indices count up "
                 'from 0, the home)')
-        for name in ('current', 'autocontinue'):
-            if row[name] not in (0, 1):
-                raise InvalidInputError(
-                    f'{where}: field {name!r} must be 0 or 1, got {row[name]}')
         params = [row[name] for name in _WPL_FIELDS[4:11]]
         if index == 0:
             if row['command'] != MAV_CMD_NAV_WAYPOINT or row['frame'] not in _AMSL_FRAMES:
@@ -537,9 +505,7 @@ def export_mission(plan: Plan, fmt: str, profile: str = 'px4', *, frame='relativ
         If the format, profile, frame or ending is unknown, or the plan is not a mission.
 
     """
-    if fmt not in FORMATS:
-        raise InvalidInputError(f'unknown file format {fmt!r}; expected one of '
-                                f'{", ".join(FORMATS)}')
+    choice(fmt, 'file format', FORMATS)
     items = mission_items_from_plan(plan, acceptance_radius_m, profile=profile, frame=frame,
                                     end=end)
     home = home_position(plan)

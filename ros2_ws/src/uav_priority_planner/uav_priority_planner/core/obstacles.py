@@ -10,7 +10,6 @@ sight. ``ObstacleMap.cover_stats`` says how much larger the cover is than the fo
 
 from dataclasses import dataclass, field
 import functools
-import math
 from typing import Optional, Sequence
 
 import numpy as np
@@ -19,9 +18,22 @@ import shapely
 from .cover import cover_polygon, union_polygons
 from .errors import InvalidInputError
 from .frames import GeodeticOrigin
+from .validate import real
 
 #: Tallest obstacle accepted [m]; taller values are treated as data errors.
 MAX_OBSTACLE_HEIGHT_M = 1000.0
+
+
+def valid_heights(base_m, top_m) -> np.ndarray:
+    """
+    Return whether 0 <= base < top <= MAX_OBSTACLE_HEIGHT_M, both finite: the one height rule.
+
+    Buildings and cuboids raise on it; the map readers skip (and count) features that break
+    it. Scalars give a numpy bool, arrays an array of them.
+    """
+    base, top = np.asarray(base_m, dtype=float), np.asarray(top_m, dtype=float)
+    return (np.isfinite(base) & np.isfinite(top) & (base >= 0.0) & (base < top)
+            & (top <= MAX_OBSTACLE_HEIGHT_M))
 
 
 @dataclass(frozen=True)
@@ -50,8 +62,10 @@ class Building:
     height_source: str = 'height'
 
     def __post_init__(self) -> None:
-        if not (math.isfinite(self.base_m) and math.isfinite(self.top_m)
-                and 0.0 <= self.base_m < self.top_m <= MAX_OBSTACLE_HEIGHT_M):
+        for name in ('base_m', 'top_m'):
+            object.__setattr__(self, name, real(getattr(self, name),
+                                                f'building {self.building_id}: {name}', unit='m'))
+        if not valid_heights(self.base_m, self.top_m):
             raise InvalidInputError(
                 f'building {self.building_id}: heights must satisfy 0 <= base < top <= '
                 f'{MAX_OBSTACLE_HEIGHT_M} m, got base {self.base_m}, top {self.top_m}')
@@ -106,8 +120,7 @@ class CuboidSet:
             bad = np.flatnonzero(arrays[name] <= 0.0)
             if bad.size:
                 raise InvalidInputError(f'cuboid {bad[0]}: {name} must be > 0')
-        bad = np.flatnonzero(~((arrays['base_m'] >= 0.0) & (arrays['base_m'] < arrays['top_m'])
-                               & (arrays['top_m'] <= MAX_OBSTACLE_HEIGHT_M)))
+        bad = np.flatnonzero(~valid_heights(arrays['base_m'], arrays['top_m']))
         if bad.size:
             i = int(bad[0])
             raise InvalidInputError(

@@ -17,28 +17,15 @@ from .config import LinkConfig
 from .errors import InvalidInputError
 from .frames import GeodeticOrigin
 from .settings import to_mapping
+from .validate import real
 
 #: Version of the plan file format.
 PLAN_FORMAT_VERSION = 1
 
 
-def check_dwell(value) -> float:
-    """
-    Return a dwell time [s] as a float, checking that it is finite and >= 0.
-
-    Raises
-    ------
-    InvalidInputError
-        If it is not a number, not finite or negative (the message names ``dwell_s``).
-
-    """
-    try:
-        dwell = float(value)
-    except (TypeError, ValueError) as err:
-        raise InvalidInputError(f'dwell_s must be a number [s], got {value!r}') from err
-    if not (math.isfinite(dwell) and dwell >= 0.0):
-        raise InvalidInputError(f'dwell_s must be finite and >= 0 [s], got {value!r}')
-    return dwell
+def _dwell(value) -> float:
+    """Return a dwell time [s], checked: a finite number >= 0 (:func:`.validate.real`)."""
+    return real(value, 'dwell_s', lo=0.0, unit='s')
 
 
 @dataclass(frozen=True)
@@ -53,7 +40,7 @@ class Waypoint:
     Raises
     ------
     InvalidInputError
-        If ``dwell_s`` is not finite or negative.
+        If ``dwell_s`` is not a finite number >= 0.
 
     """
 
@@ -65,7 +52,7 @@ class Waypoint:
     dwell_s: float = 0.0
 
     def __post_init__(self) -> None:
-        object.__setattr__(self, 'dwell_s', check_dwell(self.dwell_s))
+        object.__setattr__(self, 'dwell_s', _dwell(self.dwell_s))
 
     def position(self) -> np.ndarray:
         """Return the position as a (3,) array [m]."""
@@ -87,7 +74,7 @@ class PlannedUser:
     Raises
     ------
     InvalidInputError
-        If ``dwell_s`` is not finite or negative.
+        If ``dwell_s`` is not a finite number >= 0.
 
     """
 
@@ -103,7 +90,7 @@ class PlannedUser:
     dwell_s: float = 0.0
 
     def __post_init__(self) -> None:
-        object.__setattr__(self, 'dwell_s', check_dwell(self.dwell_s))
+        object.__setattr__(self, 'dwell_s', _dwell(self.dwell_s))
 
 
 @dataclass(frozen=True)
@@ -189,6 +176,10 @@ class Plan:
             )
         except KeyError as err:
             raise InvalidInputError(f'plan: missing key {err}') from err
+        except InvalidInputError as err:    # a checked field: its message names it
+            text = str(err)
+            raise InvalidInputError(text if text.startswith('plan: ') else f'plan: {text}') \
+                from err
         except (TypeError, ValueError) as err:
             raise InvalidInputError(f'plan: malformed value: {err}') from err
 

@@ -27,7 +27,8 @@ Semantics and tolerances:
   so the polygon never claims a point farther than d_max (it loses a band at most that wide).
 - The cuboids are used as given (not inflated by ``LOS_TOLERANCE_M`` as
   :class:`~uav_priority_planner.core.geometry.los.LosIndex` does); the two agree except
-  within a tiny band of the shadow boundaries.
+  within a tiny band of the shadow boundaries (``core/constants.py`` says why they keep
+  their own bands, and holds these tolerances).
 - ``rasterize`` turns a region into the paper's grid S_u,i (Algorithm 3); it agrees with
   :func:`~uav_priority_planner.core.service_area.service_area_grid` (LoS per node) except at
   nodes within about 1e-3 m of the region boundary (the two tolerances above).
@@ -39,28 +40,22 @@ Semantics and tolerances:
 
 from dataclasses import dataclass
 import math
-import numbers
 from typing import List, Optional, Sequence
 import weakref
 
 import numpy as np
 import shapely
 
-from .constants import LOS_TOLERANCE_M
+from .constants import DISK_SAGITTA_M, LOS_TOLERANCE_M, OVERLAY_SNAP_M, RASTER_EPS_M
 from .errors import InvalidInputError
 from .obstacles import CuboidSet
 from .users import GroundUser
+from .validate import finite_array, integer, real
 
-#: Largest gap between the true service disk and its inscribed polygon [m].
-DISK_SAGITTA_M = 1e-4
 #: Default clearance between a user and any wall rising above it [m].
 WALL_CLEARANCE_M = 0.5
-#: Grid nodes this close to the polygon boundary along their scanline count as outside [m].
-RASTER_EPS_M = 1e-10
 #: Fewest vertices of the disk polygon.
 _MIN_DISK_VERTICES = 64
-#: Precision grid of the overlay's fallback when GEOS fails on the exact coordinates [m].
-_SNAP_M = 1e-9
 #: Most cuboid sets whose spatial index is kept.
 _CACHE_SIZE = 8
 
@@ -129,18 +124,6 @@ def _index_of(cuboids: CuboidSet) -> _Index:
         _CACHE.pop(next(iter(_CACHE)))
     _CACHE[key] = (weakref.ref(cuboids), index)
     return index
-
-
-def _real(name: str, value, minimum: Optional[float] = None, strict: bool = False) -> float:
-    """Return ``value`` as a finite float, checking a lower bound."""
-    if isinstance(value, bool) or not isinstance(value, numbers.Real):
-        raise InvalidInputError(f'{name} must be a real number, got {value!r}')
-    out = float(value)
-    if not math.isfinite(out):
-        raise InvalidInputError(f'{name} must be finite, got {out}')
-    if minimum is not None and (out < minimum or (strict and out == minimum)):
-        raise InvalidInputError(f'{name} must be {">" if strict else ">="} {minimum}, got {out}')
-    return out
 
 
 def disk_polygon(center_xy_m, radius_m: float) -> shapely.Polygon:
@@ -253,8 +236,8 @@ def _disk_minus(disk: shapely.Polygon, shadows: np.ndarray) -> shapely.Geometry:
     try:
         return shapely.difference(disk, shapely.union_all(shadows))
     except shapely.errors.GEOSException:     # a robustness failure of the overlay
-        return shapely.difference(disk, shapely.union_all(shadows, grid_size=_SNAP_M),
-                                  grid_size=_SNAP_M)
+        return shapely.difference(disk, shapely.union_all(shadows, grid_size=OVERLAY_SNAP_M),
+                                  grid_size=OVERLAY_SNAP_M)
 
 
 def service_region(user: GroundUser, d_max_m: float, altitude_m: float, cuboids: CuboidSet,
@@ -289,9 +272,10 @@ def service_region(user: GroundUser, d_max_m: float, altitude_m: float, cuboids:
         On a non-finite altitude, d_max_m <= 0 or a negative clearance.
 
     """
-    d_max = _real('d_max_m', d_max_m, 0.0, strict=True)
-    z_u = _real('altitude_m', altitude_m)
-    clearance = max(_real('wall_clearance_m', wall_clearance_m, 0.0), LOS_TOLERANCE_M)
+    d_max = real(d_max_m, 'd_max_m', lo=0.0, lo_open=True, unit='m')
+    z_u = real(altitude_m, 'altitude_m', unit='m')
+    clearance = max(real(wall_clearance_m, 'wall_clearance_m', lo=0.0, unit='m'),
+                    LOS_TOLERANCE_M)
     if not isinstance(cuboids, CuboidSet):
         raise InvalidInputError(f'cuboids must be a CuboidSet, got {type(cuboids).__name__}')
     index = _index_of(cuboids)
@@ -380,16 +364,14 @@ def rasterize(region: ServiceRegion, grid_min_xy_m, spacing_m: float, shape) -> 
 
     """
     geom = _region_geometry(region)
-    origin = np.asarray(grid_min_xy_m, dtype=float).reshape(-1)
-    if origin.shape != (2,) or not np.all(np.isfinite(origin)):
-        raise InvalidInputError(f'grid_min_xy_m must be 2 finite numbers [m], got {origin}')
-    s = _real('spacing_m', spacing_m, 0.0, strict=True)
+    origin = finite_array(np.asarray(grid_min_xy_m, dtype=float).reshape(-1), 'grid_min_xy_m',
+                          (2,), unit='m')
+    s = real(spacing_m, 'spacing_m', lo=0.0, lo_open=True, unit='m')
     try:
         mx, my = (int(v) for v in shape)
     except (TypeError, ValueError) as err:
         raise InvalidInputError(f'shape must be (M_x, M_y), got {shape!r}') from err
-    if mx < 0 or my < 0:
-        raise InvalidInputError(f'shape must be non-negative, got {shape!r}')
+    mx, my = integer(mx, 'shape M_x', lo=0), integer(my, 'shape M_y', lo=0)
     mask = np.zeros((mx, my), dtype=bool)
     if geom.is_empty or mx == 0 or my == 0:
         return mask
@@ -476,12 +458,10 @@ def first_entry(path_xyz_m, region: ServiceRegion,
 
     """
     geom = _region_geometry(region)
-    path = np.asarray(path_xyz_m, dtype=float)
-    if path.ndim != 2 or path.shape[1] != 3 or path.shape[0] == 0:
-        raise InvalidInputError(f'path_xyz_m must be an (m, 3) array [m], got {path.shape}')
-    if not np.all(np.isfinite(path)):
-        raise InvalidInputError('path_xyz_m must be finite')
-    step = _real('step_inside_m', step_inside_m, 0.0)
+    path = finite_array(path_xyz_m, 'path_xyz_m', (None, 3), unit='m')
+    if path.shape[0] == 0:
+        raise InvalidInputError('path_xyz_m must hold at least one point')
+    step = real(step_inside_m, 'step_inside_m', lo=0.0, unit='m')
     if geom.is_empty:
         return None
     shapely.prepare(geom)

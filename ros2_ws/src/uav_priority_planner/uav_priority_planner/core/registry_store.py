@@ -45,7 +45,6 @@ The rules (the ``user_registry`` node and the README state the same ones):
 
 import collections
 from dataclasses import dataclass
-import math
 import pathlib
 import sqlite3
 import threading
@@ -55,6 +54,7 @@ import numpy as np
 
 from .errors import InvalidInputError, PlannerError
 from .users import GroundUser
+from .validate import integer, real
 
 #: The only frame of positions; an empty frame id means this one.
 MAP_FRAME = 'map'
@@ -166,11 +166,8 @@ class Bounds:
 
     def __post_init__(self) -> None:
         for name in ('x_min_m', 'x_max_m', 'y_min_m', 'y_max_m', 'z_min_m', 'z_max_m'):
-            value = getattr(self, name)
-            if isinstance(value, bool) or not isinstance(value, (int, float)) \
-                    or not math.isfinite(value):
-                raise InvalidInputError(f'bounds: {name} must be a finite number, got {value!r}')
-            object.__setattr__(self, name, float(value))
+            object.__setattr__(self, name, real(getattr(self, name), f'bounds: {name}',
+                                                unit='m'))
 
     def check(self) -> None:
         """Raise InvalidInputError unless min < max on every axis (the message names it)."""
@@ -217,8 +214,7 @@ class Bounds:
             The intersection; it may be empty (see the class).
 
         """
-        if not (math.isfinite(margin_m) and margin_m >= 0.0):
-            raise InvalidInputError(f'bounds: map margin must be >= 0 m, got {margin_m}')
+        margin_m = real(margin_m, 'bounds: map margin', lo=0.0, unit='m')
         pts = np.asarray(corners_xy, dtype=float).reshape(-1, 2)
         if pts.shape[0] == 0:
             return self
@@ -350,17 +346,10 @@ def check_user_id(user_id: typing.Any) -> str:
 
 
 def _stamp_ns(report: UserReport, now_ns: int, max_future_ns: int) -> int:
-    sec, nsec = report.stamp_sec, report.stamp_nanosec
     uid = short_id(report.user_id)
-    for name, value in (('stamp_sec', sec), ('stamp_nanosec', nsec)):
-        if isinstance(value, bool) or not isinstance(value, int):
-            raise InvalidInputError(f'user {uid}: report time {name} must be an integer, '
-                                    f'got {value!r}')
-    if sec < 0:
-        raise InvalidInputError(f'user {uid}: report time must be >= 0 s, got {sec} s')
-    if not 0 <= nsec < _NS_PER_S:
-        raise InvalidInputError(f'user {uid}: report time nanoseconds must be in '
-                                f'[0, 999999999], got {nsec}')
+    sec = integer(report.stamp_sec, f'user {uid}: report time stamp_sec', lo=0)
+    nsec = integer(report.stamp_nanosec, f'user {uid}: report time stamp_nanosec', lo=0,
+                   hi=_NS_PER_S - 1)
     stamp = sec * _NS_PER_S + nsec
     if stamp == 0:
         return now_ns
@@ -434,9 +423,7 @@ class RegistryStore:
                  max_future_s: float = 60.0) -> None:
         self.path = str(path)
         self.bounds = bounds
-        if not (math.isfinite(max_future_s) and max_future_s >= 0.0):
-            raise InvalidInputError(f'max_future_s must be >= 0 s, got {max_future_s}')
-        self.max_future_s = float(max_future_s)
+        self.max_future_s = real(max_future_s, 'max_future_s', lo=0.0, unit='s')
         self._lock = threading.Lock()
         self._entries: typing.Dict[str, _Entry] = {}
         self._live = 0
@@ -528,9 +515,8 @@ class RegistryStore:
         uid, removed, x, y, z, w, stamp, version, dwell = row
         try:
             check_user_id(uid)
-            for name, value in (('stamp_ns', stamp), ('version', version)):
-                if not isinstance(value, int) or value < (1 if name == 'version' else 0):
-                    raise InvalidInputError(f'{name} is {value!r}')
+            integer(stamp, 'stamp_ns', lo=0)
+            integer(version, 'version', lo=1)
             user = None if removed else GroundUser(uid, x, y, z, w, dwell)
         except InvalidInputError as err:
             raise RegistryStoreError(

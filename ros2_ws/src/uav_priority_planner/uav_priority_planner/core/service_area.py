@@ -13,15 +13,15 @@ from typing import Optional
 import numpy as np
 
 from .config import LinkConfig
-from .errors import InvalidInputError
+from .constants import BOUNDARY_CHECK_M
 from .geometry.los import LosIndex
 from .link import d_max_m
 from .regions import rasterize, service_region, ServiceRegion
 from .users import GroundUser
+from .validate import choice, real
 
-
-#: Grid nodes this close to the exact region's boundary are re-checked with Algorithm 2 [m].
-BOUNDARY_CHECK_M = 1e-3
+#: How a grid is evaluated: the exact region rasterized, or Algorithm 2 at every node.
+GRID_METHODS = ('region', 'paper')
 
 
 def valid_service_points(uav_xyz_m, user: GroundUser, d_max: float, los: LosIndex) -> np.ndarray:
@@ -142,10 +142,8 @@ def service_area_grid(user: GroundUser, link: LinkConfig, altitude_m: float, spa
         With ``reason`` set when no node is valid.
 
     """
-    if not (math.isfinite(spacing_m) and spacing_m > 0.0):
-        raise InvalidInputError(f'grid spacing_m must be > 0, got {spacing_m}')
-    if method not in ('region', 'paper'):
-        raise InvalidInputError(f"method must be 'region' or 'paper', got {method!r}")
+    spacing_m = real(spacing_m, 'grid spacing_m', lo=0.0, lo_open=True, unit='m')
+    choice(method, 'method', GRID_METHODS)
     d_max = float(d_max_m(user.w, link))
     center = np.array([user.x_m, user.y_m])
     empty_mask = np.zeros((0, 0), dtype=bool)

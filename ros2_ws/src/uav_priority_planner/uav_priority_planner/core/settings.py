@@ -2,16 +2,17 @@
 Validated, frozen parameter dataclasses: one schema for the YAML config, the CLI and ROS.
 
 Every numeric field carries ``metadata`` with a description (``doc``, with its unit) and
-its range (``min``, ``max``, ``min_open``). ``check_fields`` validates any such dataclass,
-and ``from_mapping`` builds one from nested dicts, rejecting unknown keys by name.
+its range (``min``, ``max``, ``min_open``). ``check_fields`` validates any such dataclass
+with :mod:`.validate` (so a field's message names it, its range and its unit), and
+``from_mapping`` builds one from nested dicts, rejecting unknown keys by name.
 """
 
 import dataclasses
-import math
-from numbers import Integral, Real
+import re
 import typing
 
 from .errors import ConfigError
+from .validate import boolean, choice, integer, real
 
 
 def param(default, doc: str, lo=None, hi=None, lo_open: bool = False, choices=None):
@@ -31,6 +32,9 @@ def param(default, doc: str, lo=None, hi=None, lo_open: bool = False, choices=No
     choices
         Allowed values for a string field.
 
+    The unit shown in a message is the first bracketed word of ``doc`` (``[m/s]``; ``[-]``
+    shows none).
+
     """
     return dataclasses.field(default=default, metadata={
         'doc': doc, 'min': lo, 'max': hi, 'min_open': lo_open, 'choices': choices})
@@ -44,14 +48,23 @@ def _base_type(tp):
     return tp, False
 
 
+def _unit(doc: str) -> str:
+    """Return the unit of a field's description: its first bracketed word ('' for [-])."""
+    match = re.search(r'\[([^\]]+)\]', doc)
+    return '' if match is None or match.group(1) == '-' else match.group(1)
+
+
 def check_fields(obj) -> None:
     """
     Coerce and validate every field of a dataclass built with :func:`param`.
 
+    Booleans, integers and floats are checked by :mod:`.validate` (a bool is no number;
+    numpy scalars are accepted and stored as Python values), strings here.
+
     Raises
     ------
     ConfigError
-        Naming the field, its value and the allowed range.
+        Naming the field, its value and the allowed range (with its unit).
 
     """
     hints = typing.get_type_hints(type(obj))
@@ -65,32 +78,21 @@ def check_fields(obj) -> None:
             if optional:
                 continue
             raise ConfigError(f'{type(obj).__name__}.{f.name} must be set')
+        lo, hi = meta.get('min'), meta.get('max')
         if tp is bool:
-            if not isinstance(value, bool):
-                raise ConfigError(f'{f.name} must be true or false, got {value!r}')
-            continue
-        if tp is str:
+            value = boolean(value, f.name, ConfigError)
+        elif tp is str:
             if not isinstance(value, str):
                 raise ConfigError(f'{f.name} must be a string, got {value!r}')
-            if meta.get('choices') and value not in meta['choices']:
-                raise ConfigError(f'{f.name} must be one of {meta["choices"]}, got {value!r}')
-            continue
-        if tp is int:
-            if isinstance(value, bool) or not isinstance(value, Integral):
-                raise ConfigError(f'{f.name} must be an integer, got {value!r}')
-            value = int(value)
+            if meta.get('choices'):
+                choice(value, f.name, meta['choices'], ConfigError)
+        elif tp is int:
+            if lo is not None and meta.get('min_open'):
+                lo += 1
+            value = integer(value, f.name, lo=lo, hi=hi, error=ConfigError)
         elif tp is float:
-            if isinstance(value, bool) or not isinstance(value, Real):
-                raise ConfigError(f'{f.name} must be a number, got {value!r}')
-            value = float(value)
-            if not math.isfinite(value):
-                raise ConfigError(f'{f.name} must be finite, got {value!r}')
-        lo, hi = meta.get('min'), meta.get('max')
-        if lo is not None and (value < lo or (meta.get('min_open') and value == lo)):
-            op = '>' if meta.get('min_open') else '>='
-            raise ConfigError(f'{f.name} must be {op} {lo}, got {value!r}')
-        if hi is not None and value > hi:
-            raise ConfigError(f'{f.name} must be <= {hi}, got {value!r}')
+            value = real(value, f.name, lo=lo, hi=hi, lo_open=bool(meta.get('min_open')),
+                         unit=_unit(meta.get('doc', '')), error=ConfigError)
         object.__setattr__(obj, f.name, value)
 
 

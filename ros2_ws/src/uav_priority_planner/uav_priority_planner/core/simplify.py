@@ -30,9 +30,10 @@ from typing import List, Optional, Tuple
 import numpy as np
 import shapely
 
+from .constants import SIMPLIFY_AREA_SLACK_M2, SIMPLIFY_HEIGHT_REL_SLACK, SIMPLIFY_HEIGHT_SLACK_M
 from .cover import enclosing_rect, union_polygons
-from .errors import InvalidInputError
 from .obstacles import CuboidSet
+from .validate import real
 
 
 @dataclass(frozen=True)
@@ -96,12 +97,12 @@ def simplify(cuboids: CuboidSet, height_tolerance_m: float, gap_tolerance_m: flo
         If a tolerance is negative or not finite.
 
     """
-    for name, value in (('height_tolerance_m', height_tolerance_m),
-                        ('gap_tolerance_m', gap_tolerance_m)):
-        if not (np.isfinite(value) and value >= 0.0):
-            raise InvalidInputError(f'simplify: {name} must be a finite number >= 0, got {value}')
-    if max_area_growth is not None and not max_area_growth >= 0.0:
-        raise InvalidInputError(f'simplify: max_area_growth must be >= 0, got {max_area_growth}')
+    height_tolerance_m = real(height_tolerance_m, 'simplify: height_tolerance_m', lo=0.0,
+                              unit='m')
+    gap_tolerance_m = real(gap_tolerance_m, 'simplify: gap_tolerance_m', lo=0.0, unit='m')
+    if max_area_growth is not None:
+        max_area_growth = real(max_area_growth, 'simplify: max_area_growth', lo=0.0,
+                               inf_ok=True)
     n = len(cuboids)
     merger = _Merger(cuboids, height_tolerance_m, gap_tolerance_m, max_area_growth)
     merger.run()
@@ -125,7 +126,7 @@ class _Merger:
     def __init__(self, cuboids: CuboidSet, height_tol: float, gap: float,
                  growth: Optional[float]) -> None:
         self.ids = cuboids.building_ids
-        self.height_tol = height_tol * (1.0 + 1e-12) + 1e-9
+        self.height_tol = height_tol * (1.0 + SIMPLIFY_HEIGHT_REL_SLACK) + SIMPLIFY_HEIGHT_SLACK_M
         self.gap = gap
         self.growth = growth
         n = len(cuboids)
@@ -209,7 +210,7 @@ class _Merger:
             ua, ub = self.ugeom[a], self.ugeom[b]
             covered = shapely.area(ua) + shapely.area(ub) - shapely.area(
                 shapely.intersection(ua, ub))
-            ok = merged <= (1.0 + self.growth) * covered + 1e-9
+            ok = merged <= (1.0 + self.growth) * covered + SIMPLIFY_AREA_SLACK_M2
         for c, i, j in zip(cost[ok], a[ok], b[ok]):
             heapq.heappush(self.heap, (float(c), int(i), int(j)))
 

@@ -1,11 +1,17 @@
 """A ground user: id, position in the map frame, priority, service time."""
 
 from dataclasses import dataclass
-import math
 
 import numpy as np
 
 from .errors import InvalidInputError
+from .validate import real
+
+#: How each numeric field is checked: (field, name in messages, keyword arguments of real).
+_FIELDS = (('x_m', 'x_m', {'unit': 'm'}), ('y_m', 'y_m', {'unit': 'm'}),
+           ('z_m', 'z_m', {'unit': 'm'}),
+           ('w', 'priority w', {'lo': 0.0, 'hi': 1.0, 'lo_open': True}),
+           ('dwell_s', 'dwell_s', {'lo': 0.0, 'unit': 's'}))
 
 
 @dataclass(frozen=True)
@@ -17,11 +23,16 @@ class GroundUser:
     serving it [s], >= 0; 0 (the default, as in the paper) is an instantaneous service, and
     only such users can be served on the way (a user with a dwell time is served at a stop).
 
+    This is where every user is checked, whatever made it (a users file, the registry, a ROS
+    message): a reader converts its text and relies on this check, adding where the user
+    came from to the message.
+
     Raises
     ------
     InvalidInputError
-        On an empty id, a non-finite position, w outside (0, 1], or a dwell time that is
-        negative or not finite.
+        On an empty id, a position that is not a finite number, w outside (0, 1], or a dwell
+        time that is negative or not finite (:func:`.validate.real`: a bool or a text is not
+        a number), e.g. ``user u1: priority w must be a finite number in (0, 1], got 1.5``.
 
     """
 
@@ -35,22 +46,9 @@ class GroundUser:
     def __post_init__(self) -> None:
         if not isinstance(self.user_id, str) or not self.user_id.strip():
             raise InvalidInputError('user id must be a non-empty string')
-        for name in ('x_m', 'y_m', 'z_m', 'w', 'dwell_s'):
-            value = getattr(self, name)
-            try:
-                value = float(value)
-            except (TypeError, ValueError) as err:
-                raise InvalidInputError(
-                    f'user {self.user_id}: {name} must be a number, got {value!r}') from err
-            if not math.isfinite(value):
-                raise InvalidInputError(f'user {self.user_id}: {name} must be finite, got {value}')
-            object.__setattr__(self, name, value)
-        if not 0.0 < self.w <= 1.0:
-            raise InvalidInputError(f'user {self.user_id}: priority w must be in (0, 1], '
-                                    f'got {self.w}')
-        if self.dwell_s < 0.0:
-            raise InvalidInputError(f'user {self.user_id}: dwell_s must be >= 0, '
-                                    f'got {self.dwell_s}')
+        for field, name, bounds in _FIELDS:
+            object.__setattr__(self, field, real(getattr(self, field),
+                                                 f'user {self.user_id}: {name}', **bounds))
 
     def position(self) -> np.ndarray:
         """Return the position as a (3,) array [m]."""

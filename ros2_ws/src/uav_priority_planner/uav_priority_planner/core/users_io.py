@@ -6,7 +6,9 @@ Columns / keys: ``id``; either ``lat``/``lon`` [deg] or ``x_m``/``y_m`` (map fra
 the service dwell time, finite and >= 0 (default 0: instantaneous service; a user with a dwell
 time is served at a stop, never on the way). An empty cell (CSV) or a null (JSON) is a missing
 value. CSV lines starting with ``#`` are comments (the writer records the frame's origin in
-one).
+one). A number may be given as text (every CSV cell is; JSON may quote it), never as a bool.
+The reader converts the text; :class:`.users.GroundUser` checks the values (lat/lon, which it
+does not hold, are checked here), and the message says the file and the row.
 """
 
 import csv
@@ -17,6 +19,7 @@ from typing import List
 from .errors import InvalidInputError
 from .frames import geodetic_to_enu, GeodeticOrigin
 from .users import GroundUser
+from .validate import parse_number, real
 
 
 def read_users(path, origin: GeodeticOrigin) -> List[GroundUser]:
@@ -65,11 +68,9 @@ def read_users(path, origin: GeodeticOrigin) -> List[GroundUser]:
     return users
 
 
-def _number(row: dict, key: str) -> float:
-    try:
-        return float(row[key])
-    except (TypeError, ValueError) as err:
-        raise InvalidInputError(f'{key} must be a number, got {row[key]!r}') from err
+def _number(row: dict, key: str):
+    """Return the value of ``key``, its text read as a number (GroundUser checks it)."""
+    return parse_number(row[key], key)
 
 
 def _present(row: dict, key: str) -> bool:
@@ -86,7 +87,9 @@ def _user_from_row(row: dict, origin: GeodeticOrigin) -> GroundUser:
     if _present(row, 'lat') and _present(row, 'lon'):
         if _present(row, 'x_m') or _present(row, 'y_m'):
             raise InvalidInputError('give lat/lon or x_m/y_m, not both')
-        x, y, _ = geodetic_to_enu(_number(row, 'lat'), _number(row, 'lon'), origin.alt_m, origin)
+        lat = real(_number(row, 'lat'), 'lat', lo=-90.0, hi=90.0, unit='deg')
+        lon = real(_number(row, 'lon'), 'lon', lo=-180.0, hi=180.0, unit='deg')
+        x, y, _ = geodetic_to_enu(lat, lon, origin.alt_m, origin)
         x, y = float(x), float(y)
     elif _present(row, 'x_m') and _present(row, 'y_m'):
         x, y = _number(row, 'x_m'), _number(row, 'y_m')

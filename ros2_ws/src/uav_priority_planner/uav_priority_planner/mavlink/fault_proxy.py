@@ -22,7 +22,7 @@ import threading
 import time
 from typing import Optional
 
-from ..core.errors import InvalidInputError
+from ..core.validate import integer, real
 
 _HOST = '127.0.0.1'
 _MAX_DATAGRAM = 65535
@@ -69,22 +69,14 @@ class FaultProxy:
     def __init__(self, vehicle_port: int, loss: float = 0.2, duplicate: float = 0.02,
                  reorder: float = 0.05, seed: int = 0, delay_s: float = 0.03,
                  max_packets: int = 200000, duration_s: float = 300.0) -> None:
-        if not isinstance(vehicle_port, int) or not 1 <= vehicle_port <= 65535:
-            raise InvalidInputError(f'vehicle_port must be in [1, 65535], got {vehicle_port!r}')
-        for name, value in (('loss', loss), ('duplicate', duplicate), ('reorder', reorder)):
-            if not isinstance(value, (int, float)) or not 0.0 <= value < 1.0:
-                raise InvalidInputError(f'{name} must be a probability in [0, 1), got {value!r}')
-        if not isinstance(delay_s, (int, float)) or not 0.0 <= delay_s <= 1.0:
-            raise InvalidInputError(f'delay_s must be in [0, 1] s, got {delay_s!r}')
-        if not isinstance(max_packets, int) or max_packets < 1:
-            raise InvalidInputError(f'max_packets must be an integer >= 1, got {max_packets!r}')
-        if not isinstance(duration_s, (int, float)) or not 0.0 < duration_s <= 3600.0:
-            raise InvalidInputError(f'duration_s must be in (0, 3600] s, got {duration_s!r}')
-        self.vehicle_addr = (_HOST, vehicle_port)
-        self.loss, self.duplicate, self.reorder = float(loss), float(duplicate), float(reorder)
-        self.delay_s = float(delay_s)
-        self.max_packets = max_packets
-        self.duration_s = float(duration_s)
+        self.vehicle_addr = (_HOST, integer(vehicle_port, 'vehicle_port', lo=1, hi=65535))
+        self.loss, self.duplicate, self.reorder = (
+            real(value, f'{name} (a probability)', lo=0.0, hi=1.0, hi_open=True)
+            for name, value in (('loss', loss), ('duplicate', duplicate), ('reorder', reorder)))
+        self.delay_s = real(delay_s, 'delay_s', lo=0.0, hi=1.0, unit='s')
+        self.max_packets = integer(max_packets, 'max_packets', lo=1)
+        self.duration_s = real(duration_s, 'duration_s', lo=0.0, hi=3600.0, lo_open=True,
+                               unit='s')
         self.tally = FaultTally()
         self._random = random.Random(seed)
         self._gcs_sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)

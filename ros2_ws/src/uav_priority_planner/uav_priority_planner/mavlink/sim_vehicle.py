@@ -49,6 +49,7 @@ from typing import Optional, Sequence, Union
 
 from ..core.errors import InvalidInputError
 from ..core.mission import items_to_dicts, MissionItem
+from ..core.validate import integer, real
 
 #: Version of the received-missions file format.
 RECEIVED_FORMAT_VERSION = 1
@@ -308,13 +309,19 @@ def _forward_log(level, message: str, _file: Optional[str], _line: int) -> bool:
     return True
 
 
-def _check_number(name: str, value, low: float, allow_low: bool) -> Optional[str]:
-    """Return an error message if ``value`` is not a finite number > (or >=) ``low``."""
-    if (isinstance(value, (int, float)) and not isinstance(value, bool) and math.isfinite(value)
-            and (value > low or (allow_low and value == low))):
-        return None
-    relation = '>=' if allow_low else '>'
-    return f'vehicle: {name} must be finite and {relation} {low:g}, got {value!r}'
+def _problems(duration_s, expect_missions, linger_s, fly_period_s) -> list:
+    """Return what is wrong with the arguments of :func:`run_vehicle`, one message each."""
+    checks = (lambda: real(duration_s, 'duration_s', lo=0.0, lo_open=True, unit='s'),
+              lambda: real(linger_s, 'linger_s', lo=0.0, unit='s'),
+              lambda: real(fly_period_s, 'fly_period_s', lo=0.0, unit='s'),
+              lambda: integer(expect_missions, 'expect_missions', lo=0))
+    problems = []
+    for check in checks:
+        try:
+            check()
+        except InvalidInputError as err:
+            problems.append(f'vehicle: {err}')
+    return problems
 
 
 def run_vehicle(url: str, out_path: str, duration_s: float, expect_missions: int = 1,
@@ -347,13 +354,7 @@ def run_vehicle(url: str, out_path: str, duration_s: float, expect_missions: int
         cannot be written.
 
     """
-    problems = [_check_number('duration_s', duration_s, 0.0, False),
-                _check_number('linger_s', linger_s, 0.0, True),
-                _check_number('fly_period_s', fly_period_s, 0.0, True)]
-    if not isinstance(expect_missions, int) or expect_missions < 0:
-        problems.append(f'vehicle: expect_missions must be an integer >= 0, got '
-                        f'{expect_missions!r}')
-    problems = [p for p in problems if p]
+    problems = _problems(duration_s, expect_missions, linger_s, fly_period_s)
     if problems:
         print('\n'.join(problems), file=sys.stderr, flush=True)
         return 2

@@ -41,6 +41,7 @@ from typing import Callable, Iterator, Optional, Sequence
 
 from ..core.errors import InvalidInputError
 from ..core.mission import MissionItem
+from ..core.validate import boolean, integer, real
 
 #: Our MAVLink system and component ids (a ground station: MAV_COMP_ID_MISSIONPLANNER).
 GCS_SYSTEM_ID = 255
@@ -49,8 +50,10 @@ GCS_COMPONENT_ID = 190
 HEARTBEAT_PERIOD_S = 1.0
 #: Largest difference of latitude/longitude (x, y) a download may show [degE7] (1e-7 deg).
 LATLON_TOLERANCE_DEGE7 = 1
-#: Largest difference of altitude (z) a download may show [m].
+#: Largest difference of altitude (z) a download may show [m] ...
 ALTITUDE_TOLERANCE_M = 0.01
+# ... plus this fraction of z: float32 keeps about 7 digits (1 mm at 10 km).
+_ALTITUDE_REL_TOL = 1e-6
 
 # URL schemes passed to pymavlink, with 'scheme:host:port' or 'scheme://host:port'.
 _URL_RE = re.compile(r'^(udpin|udpout|udp|udpbcast|tcp|tcpin):(?://)?([^:/\s]+):(\d{1,5})$')
@@ -101,20 +104,14 @@ class UploadConfig:
     signing_key: str = ''
 
     def __post_init__(self) -> None:
+        setattr_ = object.__setattr__
         for name in ('step_timeout_s', 'item_timeout_s', 'heartbeat_timeout_s'):
-            value = getattr(self, name)
-            if (not isinstance(value, (int, float)) or isinstance(value, bool)
-                    or not 0.0 < value <= 3600.0):
-                raise InvalidInputError(f'UploadConfig.{name} must be a number in (0, 3600] s, '
-                                        f'got {value!r}')
-        if (not isinstance(self.max_retries, int) or isinstance(self.max_retries, bool)
-                or not 0 <= self.max_retries <= 100):
-            raise InvalidInputError('UploadConfig.max_retries must be an integer in [0, 100], '
-                                    f'got {self.max_retries!r}')
+            setattr_(self, name, real(getattr(self, name), f'UploadConfig.{name}', lo=0.0,
+                                      hi=3600.0, lo_open=True, unit='s'))
+        setattr_(self, 'max_retries', integer(self.max_retries, 'UploadConfig.max_retries',
+                                              lo=0, hi=100))
         for name in ('verify', 'ignore_home'):
-            if not isinstance(getattr(self, name), bool):
-                raise InvalidInputError(f'UploadConfig.{name} must be True or False, got '
-                                        f'{getattr(self, name)!r}')
+            setattr_(self, name, boolean(getattr(self, name), f'UploadConfig.{name}'))
         key = self.signing_key
         if not isinstance(key, str) or (key and not re.fullmatch(r'[0-9a-fA-F]{64}', key)):
             shown = f'{len(key)} characters' if isinstance(key, str) else repr(key)
@@ -288,7 +285,7 @@ def first_mismatch(sent: Sequence[MissionItem], held: Sequence[MissionItem],
             if abs(a - b) > LATLON_TOLERANCE_DEGE7:
                 return (f'item {index} field {name}: sent {a}, the vehicle holds {b} '
                         f'(tolerance {LATLON_TOLERANCE_DEGE7} degE7)')
-        if not abs(want.z - got.z) <= ALTITUDE_TOLERANCE_M + 1e-6 * abs(want.z):
+        if not abs(want.z - got.z) <= ALTITUDE_TOLERANCE_M + _ALTITUDE_REL_TOL * abs(want.z):
             return (f'item {index} field z: sent {want.z!r} m, the vehicle holds {got.z!r} m '
                     f'(tolerance {ALTITUDE_TOLERANCE_M} m)')
         for name in _PARAM_FIELDS:
@@ -313,10 +310,9 @@ def _check_items(items: Sequence[MissionItem]) -> list:
     return items
 
 
-def _check_positive(name: str, value) -> None:
-    if (not isinstance(value, (int, float)) or isinstance(value, bool)
-            or not 0.0 < value < float('inf')):
-        raise InvalidInputError(f'{name} must be finite and > 0, got {value!r}')
+def _check_timeout(value) -> float:
+    """Return the bound of a whole call [s], checked: a finite number > 0."""
+    return real(value, 'timeout_s', lo=0.0, lo_open=True, unit='s')
 
 
 def _params(params: Optional[UploadConfig], heartbeat_timeout_s: Optional[float]):
@@ -326,8 +322,8 @@ def _params(params: Optional[UploadConfig], heartbeat_timeout_s: Optional[float]
     elif not isinstance(params, UploadConfig):
         raise InvalidInputError(f'params must be an UploadConfig, got {params!r}')
     if heartbeat_timeout_s is not None:
-        _check_positive('heartbeat_timeout_s', heartbeat_timeout_s)
-        params = replace(params, heartbeat_timeout_s=float(heartbeat_timeout_s))
+        # UploadConfig checks it, as for every other field.
+        params = replace(params, heartbeat_timeout_s=heartbeat_timeout_s)
     return params
 
 
@@ -535,7 +531,7 @@ def upload_mission(url: str, items: Sequence[MissionItem], timeout_s: float = 30
 
     """
     items = _check_items(items)
-    _check_positive('timeout_s', timeout_s)
+    timeout_s = _check_timeout(timeout_s)
     params = _params(params, heartbeat_timeout_s)
     sent = set()
 
@@ -767,11 +763,9 @@ def download_mission(url: str, timeout_s: float = 30.0,
         If a timeout, ``params`` or ``mission_type`` is invalid.
 
     """
-    _check_positive('timeout_s', timeout_s)
+    timeout_s = _check_timeout(timeout_s)
     params = _params(params, None)
-    if not isinstance(mission_type, int) or not 0 <= mission_type <= 255:
-        raise InvalidInputError(f'mission_type must be an integer in [0, 255], got '
-                                f'{mission_type!r}')
+    mission_type = integer(mission_type, 'mission_type', lo=0, hi=255)
 
     def make(success, message, error, start, items=(), mission_result=''):
         return DownloadResult(success=success, message=message, items=tuple(items),
@@ -817,7 +811,7 @@ def clear_mission(url: str, timeout_s: float = 15.0,
         If a timeout or ``params`` is invalid.
 
     """
-    _check_positive('timeout_s', timeout_s)
+    timeout_s = _check_timeout(timeout_s)
     params = _params(params, None)
 
     def body(link: _Link, start: float) -> UploadResult:
@@ -859,9 +853,8 @@ def set_current_item(url: str, seq: int, timeout_s: float = 15.0,
         If ``seq``, a timeout or ``params`` is invalid.
 
     """
-    if not isinstance(seq, int) or isinstance(seq, bool) or not 0 <= seq <= 0xFFFF:
-        raise InvalidInputError(f'seq must be an integer in [0, 65535], got {seq!r}')
-    _check_positive('timeout_s', timeout_s)
+    seq = integer(seq, 'seq', lo=0, hi=0xFFFF)
+    timeout_s = _check_timeout(timeout_s)
     params = _params(params, None)
 
     def body(link: _Link, start: float) -> UploadResult:
@@ -906,10 +899,9 @@ def follow_progress(url: str, timeout_s: float, total: Optional[int] = None,
         If an argument is invalid (raised at the first ``next``).
 
     """
-    _check_positive('timeout_s', timeout_s)
-    if total is not None and (not isinstance(total, int) or isinstance(total, bool)
-                              or total < 1):
-        raise InvalidInputError(f'total must be None or an integer >= 1, got {total!r}')
+    timeout_s = _check_timeout(timeout_s)
+    if total is not None:
+        total = integer(total, 'total', lo=1)
     params = _params(params, None)
     start = time.monotonic()
 

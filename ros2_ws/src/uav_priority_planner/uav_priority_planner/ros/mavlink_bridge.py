@@ -32,6 +32,7 @@ from .node_main import run_node
 from .qos import EVENTS, LATCHED
 from ..core.errors import InvalidInputError
 from ..core.mission import check_profile, mission_items_from_plan
+from ..core.validate import choice, real
 from ..mavlink.upload import follow_progress, upload_mission, UploadConfig
 
 #: UploadResult.error -> UploadMission error code.
@@ -111,10 +112,10 @@ class MavlinkBridge(Node):
         """Raise InvalidInputError if a string parameter is not one of its values."""
         if 'profile' in values:
             check_profile(values['profile'])
-        if values.get('frame', 'relative') not in _FRAMES:
-            raise InvalidInputError(f"frame must be one of {_FRAMES}, got {values['frame']!r}")
-        if values.get('end', 'land') not in _ENDS:
-            raise InvalidInputError(f"end must be one of {_ENDS}, got {values['end']!r}")
+        if 'frame' in values:
+            choice(values['frame'], 'frame', _FRAMES)
+        if 'end' in values:
+            choice(values['end'], 'end', _ENDS)
         if 'signing_key' in values:
             UploadConfig(signing_key=values['signing_key'])
 
@@ -167,9 +168,10 @@ class MavlinkBridge(Node):
 
         if self._plan_msg is None:
             return fail(UploadMission.Result.ERROR_NO_PLAN, 'no plan received yet')
-        if not math.isfinite(goal.timeout_s):
-            return fail(UploadMission.Result.ERROR_INVALID_INPUT,
-                        f'timeout_s must be finite, got {goal.timeout_s}')
+        try:
+            real(goal.timeout_s, 'timeout_s', unit='s')
+        except InvalidInputError as err:
+            return fail(UploadMission.Result.ERROR_INVALID_INPUT, str(err))
         profile = goal.profile or self.get_parameter('profile').value
         try:
             check_profile(profile)

@@ -17,6 +17,7 @@ from rclpy.parameter import Parameter
 from ..core.config import Config
 from ..core.errors import ConfigError
 from ..core.settings import flatten, from_mapping, unflatten
+from ..core.validate import is_integer
 
 
 def declare_config(node: Node, config: Config, sections: typing.Sequence[str],
@@ -54,7 +55,7 @@ def declare_config(node: Node, config: Config, sections: typing.Sequence[str],
                 desc.floating_point_range = [FloatingPointRange(
                     from_value=float(lo) if lo is not None else -1e300,
                     to_value=float(hi) if hi is not None else 1e300, step=0.0)]
-        elif isinstance(ros_value, int) and not isinstance(ros_value, bool):
+        elif is_integer(ros_value):
             lo, hi = meta.get('min'), meta.get('max')
             if lo is not None and hi is not None and hi < 2**62:
                 desc.integer_range = [IntegerRange(from_value=int(lo), to_value=int(hi), step=0)]

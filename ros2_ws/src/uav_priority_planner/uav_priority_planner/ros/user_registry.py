@@ -28,7 +28,6 @@ new reports only: users already stored outside new bounds are kept (and a warnin
 
 import collections
 from dataclasses import dataclass
-import math
 import threading
 import time
 import typing
@@ -50,6 +49,7 @@ from ..core.errors import InvalidInputError
 from ..core.registry_store import (ACCEPTED, Bounds, DUPLICATE, INVALID, NOT_FOUND, Outcome,
                                    RegistryStore, RegistryStoreError, STALE)
 from ..core.users import GroundUser
+from ..core.validate import boolean, real
 
 #: Most queued user_reports written in one transaction.
 MAX_REPORTS_PER_TRANSACTION = 1000
@@ -195,13 +195,14 @@ class UserRegistry(Node):
 
         box = Bounds(**{name: value(f'bounds.{name}') for name in _BOUND_NAMES})
         box.check()
-        margin = value('bounds.map_margin_m')
-        future = value('max_future_s')
-        for name, v, hi in (('bounds.map_margin_m', margin, MAP_MARGIN_LIMIT_M),
-                            ('max_future_s', future, MAX_FUTURE_LIMIT_S)):
-            if not (isinstance(v, float) and math.isfinite(v) and 0.0 <= v <= hi):
-                raise InvalidInputError(f'{name} must be a number in [0, {hi:g}], got {v!r}')
-        return RegistryConfig(box, bool(value('bounds.from_map')), margin, future)
+        # Checked here, when a parameter is set (a refused value keeps the old one); the store
+        # and Bounds.around_map check >= 0 again as public API of their own.
+        margin = real(value('bounds.map_margin_m'), 'bounds.map_margin_m', lo=0.0,
+                      hi=MAP_MARGIN_LIMIT_M, unit='m')
+        future = real(value('max_future_s'), 'max_future_s', lo=0.0, hi=MAX_FUTURE_LIMIT_S,
+                      unit='s')
+        return RegistryConfig(box, boolean(value('bounds.from_map'), 'bounds.from_map'), margin,
+                              future)
 
     def _bounds(self, settings: RegistryConfig) -> Bounds:
         if settings.from_map and self._map_corners is not None:

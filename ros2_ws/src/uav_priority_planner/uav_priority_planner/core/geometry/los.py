@@ -25,6 +25,7 @@ from .los_kernel import blocked_kernel, build_grid, LosGrid, pack_cuboids
 from ..constants import LOS_TOLERANCE_M
 from ..errors import InvalidInputError
 from ..obstacles import CuboidSet
+from ..validate import choice, real
 
 #: Segments per STRtree query batch (bounds peak memory).
 _CHUNK = 65536
@@ -56,11 +57,8 @@ class LosIndex:
 
     def __init__(self, cuboids: CuboidSet, tolerance_m: float = LOS_TOLERANCE_M,
                  backend: str = 'numba') -> None:
-        if backend not in BACKENDS:
-            raise InvalidInputError(f'LoS backend must be one of {BACKENDS}, got {backend!r}')
-        tolerance_m = float(tolerance_m)
-        if not (np.isfinite(tolerance_m) and tolerance_m >= 0.0):
-            raise InvalidInputError(f'LoS tolerance must be finite and >= 0 m, got {tolerance_m}')
+        choice(backend, 'LoS backend', BACKENDS)
+        tolerance_m = real(tolerance_m, 'LoS tolerance', lo=0.0, unit='m')
         self.cuboids = cuboids
         self.backend = backend
         self.tolerance_m = tolerance_m

@@ -8,13 +8,13 @@ against the box inflated by the tolerance (touching is blocked). Only the choice
 cuboids to test differs, and it is conservative:
 
 - Each cuboid is registered in every cell of a uniform grid that its inflated footprint's
-  bounding box, grown by ``PREFILTER_PAD_M``, overlaps (CSR arrays: ``cell_start``,
+  bounding box, grown by ``LOS_PREFILTER_PAD_M``, overlaps (CSR arrays: ``cell_start``,
   ``cell_items``), and each cell keeps the highest inflated top of its cuboids
-  (``cell_top_m``, also grown by ``PREFILTER_PAD_M``).
+  (``cell_top_m``, also grown by ``LOS_PREFILTER_PAD_M``).
 - A segment is first clipped (by the same slab rule, with the same pad) to the height band
   and the 2D bounds spanned by all cuboids; only that part can be blocked.
 - The clipped part is walked from its lower end, row of cells by row of cells, visiting in
-  each row every cell its 2D projection comes within ``_EDGE_CELLS`` cell widths of (a
+  each row every cell its 2D projection comes within ``LOS_GRID_EDGE_CELLS`` cell widths of (a
   conservative rasterization: a segment exactly on a cell edge visits both cells). A cell is
   skipped when the segment is higher, where it enters the cell, than every cuboid in it.
 - The candidates of a visited cell are tested exactly; the first hit ends the walk.
@@ -38,12 +38,8 @@ from typing import Optional
 import numba
 import numpy as np
 
-#: Extra growth of every cuboid in the prefilter only (grid registration, cell tops, clip to
-#: the obstacles' bounds) [m]. The exact test never sees it.
-PREFILTER_PAD_M = 1e-3
-
-#: A segment visits every cell it passes within this many cell widths of.
-_EDGE_CELLS = 1e-6
+# LOS_GRID_EDGE_CELLS is frozen into the compiled kernel when it compiles (constants.py).
+from ..constants import LOS_GRID_EDGE_CELLS, LOS_PREFILTER_PAD_M
 
 #: Most cells a grid may have; the cell size grows when a scene would need more.
 _MAX_CELLS = 1 << 22
@@ -122,7 +118,7 @@ def build_grid(center_xy_m: np.ndarray, cos: np.ndarray, sin: np.ndarray, half_m
         The grid and its cell lists.
 
     """
-    pad = PREFILTER_PAD_M
+    pad = LOS_PREFILTER_PAD_M
     ext_x = np.abs(cos) * half_m[:, 0] + np.abs(sin) * half_m[:, 1] + pad
     ext_y = np.abs(sin) * half_m[:, 0] + np.abs(cos) * half_m[:, 1] + pad
     xmin = center_xy_m[:, 0] - ext_x
@@ -215,7 +211,7 @@ def _blocked_range(a, b, cub, bounds, ox, oy, cell, nx, ny, cell_start, cell_ite
     """Set out[i] for the segments first <= i < stop, walking the grid from each lower end."""
     # One function body for the whole range, helpers on scalars only: numba would otherwise
     # count references to the arrays (atomically) at every segment.
-    e = _EDGE_CELLS
+    e = LOS_GRID_EDGE_CELLS
     inv = 1.0 / cell
     z_top = bounds[5]
     for i in range(first, stop):

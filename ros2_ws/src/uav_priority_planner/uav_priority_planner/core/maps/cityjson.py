@@ -31,6 +31,7 @@ import shapely
 from .crs import parse_crs, to_lonlat
 from .tags import Heights, LOGGER, SourceFeature
 from ..errors import MapLoadError
+from ..validate import is_integer
 
 #: CityJSON versions read (major.minor).
 VERSIONS = ('1.0', '1.1', '2.0')
@@ -193,8 +194,7 @@ def _surfaces(boundaries, depth: int) -> list:
 
 
 def _indices(ring, n: int) -> np.ndarray:
-    if not isinstance(ring, list) or not all(
-            isinstance(i, int) and not isinstance(i, bool) for i in ring):
+    if not isinstance(ring, list) or not all(is_integer(i) for i in ring):
         raise _BadObject('invalid geometry')
     idx = np.asarray(ring, dtype=np.int64)
     if idx.size and (idx.min() < 0 or idx.max() >= n):

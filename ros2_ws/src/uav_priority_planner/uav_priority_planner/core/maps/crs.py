@@ -15,6 +15,7 @@ import pyproj
 import shapely
 
 from ..errors import MapLoadError
+from ..validate import is_integer
 
 _WGS84 = pyproj.CRS.from_epsg(4326)
 
@@ -41,7 +42,7 @@ def parse_crs(text, path: os.PathLike) -> pyproj.CRS:
         If pyproj cannot read it; the message names the file and the CRS.
 
     """
-    if not isinstance(text, (str, int)) or isinstance(text, bool):
+    if not (isinstance(text, str) or is_integer(text)):
         raise MapLoadError(f'map {path}: CRS {text!r} is not a CRS name')
     try:
         crs = pyproj.CRS.from_user_input(text)

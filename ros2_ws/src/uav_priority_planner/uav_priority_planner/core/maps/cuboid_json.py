@@ -18,7 +18,6 @@ error.
 from collections import Counter
 import json
 import math
-from numbers import Real
 import os
 import pathlib
 from typing import Optional
@@ -27,9 +26,11 @@ import numpy as np
 import shapely
 
 from .tags import LOGGER
+from ..constants import MIN_CUBOID_SIDE_M
 from ..errors import InvalidInputError, MapLoadError
 from ..frames import enu_to_geodetic, geodetic_to_enu, GeodeticOrigin
-from ..obstacles import CuboidSet, ImportStats, MAX_OBSTACLE_HEIGHT_M, ObstacleMap
+from ..obstacles import CuboidSet, ImportStats, ObstacleMap, valid_heights
+from ..validate import is_integer, is_real
 
 #: Value of the file's ``format`` member.
 CUBOID_FORMAT = 'uav-priority-planner/cuboids'
@@ -124,8 +125,7 @@ def read_cuboid_json(path: os.PathLike, data,
     skipped: Counter = Counter()
     for index, entry in enumerate(raw):
         name = entry.get('id') if isinstance(entry, dict) else None
-        name = str(name) if isinstance(name, (str, int)) and not isinstance(name, bool) \
-            else f'cuboid/{index}'
+        name = str(name) if isinstance(name, str) or is_integer(name) else f'cuboid/{index}'
         try:
             rows.append(_row(entry))
             ids.append(name)
@@ -152,14 +152,14 @@ def _row(entry) -> list:
     values = []
     for key in FIELDS:
         value = entry.get(key)
-        if isinstance(value, bool) or not isinstance(value, Real):
+        if not is_real(value):
             raise ValueError(f'missing or non-numeric {key}')
         if not math.isfinite(value):
             raise ValueError(f'non-finite {key}')
         values.append(float(value))
     if values[2] <= 0.0 or values[3] <= 0.0:
         raise ValueError('length_m and width_m must be > 0')
-    if not 0.0 <= values[5] < values[6] <= MAX_OBSTACLE_HEIGHT_M:
+    if not valid_heights(values[5], values[6]):
         raise ValueError('invalid height')
     return values
 
@@ -176,7 +176,7 @@ def _reframe(r: np.ndarray, src: GeodeticOrigin, dst: GeodeticOrigin) -> np.ndar
         ring = np.asarray(rect.exterior.coords)[:4]
         e1, e2 = ring[1] - ring[0], ring[2] - ring[1]
         out[i, 0:2] = ring.mean(axis=0)
-        out[i, 2] = max(float(np.hypot(*e1)), 1e-3)
-        out[i, 3] = max(float(np.hypot(*e2)), 1e-3)
+        out[i, 2] = max(float(np.hypot(*e1)), MIN_CUBOID_SIDE_M)
+        out[i, 3] = max(float(np.hypot(*e2)), MIN_CUBOID_SIDE_M)
         out[i, 4] = math.atan2(e1[1], e1[0])
     return out

@@ -26,6 +26,7 @@ import shapely
 from .crs import is_lonlat, lonlat_transform, parse_crs
 from .tags import is_building, LOGGER, SourceFeature
 from ..errors import MapLoadError
+from ..validate import is_integer
 
 #: ``crs`` names accepted as lon/lat WGS84 (RFC 7946 has no ``crs``: its absence means this).
 _LONLAT_CRS = re.compile(
@@ -135,7 +136,7 @@ def _feature_id(feature, index: int) -> str:
     if isinstance(feature, dict):
         props = feature.get('properties')
         for value in (feature.get('id'), props.get('id') if isinstance(props, dict) else None):
-            if isinstance(value, (str, int)) and not isinstance(value, bool):
+            if isinstance(value, str) or is_integer(value):
                 return str(value)
     return f'feature/{index}'
 

@@ -32,6 +32,7 @@ import numpy as np
 import shapely
 
 from .tags import Heights, LOGGER, SourceFeature
+from ..constants import MESH_DEGENERATE_REL_TOL, MESH_FLAT_REL_TOL
 from ..errors import MapLoadError
 
 #: File name suffix -> trimesh file type.
@@ -110,7 +111,7 @@ def _prism(feature_id: str, tri: np.ndarray) -> SourceFeature:
     if not np.all(np.isfinite(tri)):
         raise ValueError('invalid coordinates')
     zmin, zmax = float(tri[..., 2].min()), float(tri[..., 2].max())
-    if zmax - zmin <= 1e-9 * max(1.0, abs(zmax)):
+    if zmax - zmin <= MESH_FLAT_REL_TOL * max(1.0, abs(zmax)):
         raise ValueError('flat component')
     if zmax <= 0.0:
         raise ValueError('below ground')
@@ -118,7 +119,7 @@ def _prism(feature_id: str, tri: np.ndarray) -> SourceFeature:
     extent = float(np.ptp(xy.reshape(-1, 2), axis=0).max())
     d1, d2 = xy[:, 1] - xy[:, 0], xy[:, 2] - xy[:, 0]
     area2 = np.abs(d1[:, 0] * d2[:, 1] - d1[:, 1] * d2[:, 0])
-    keep = area2 > 1e-12 * max(extent, 1e-3) ** 2
+    keep = area2 > MESH_DEGENERATE_REL_TOL * max(extent, 1e-3) ** 2
     footprint = None
     if keep.any():
         rings = np.concatenate([xy[keep], xy[keep][:, :1]], axis=1)

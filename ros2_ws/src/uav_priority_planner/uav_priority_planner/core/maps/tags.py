@@ -14,14 +14,14 @@ heights directly (``SourceFeature.heights``).
 from dataclasses import dataclass
 import logging
 import math
-from numbers import Real
 import re
 from typing import Mapping, Optional
 
 import shapely
 
 from ..config import BuildingsConfig
-from ..obstacles import MAX_OBSTACLE_HEIGHT_M
+from ..obstacles import valid_heights
+from ..validate import is_real
 
 LOGGER = logging.getLogger('uav_priority_planner.maps')
 
@@ -88,9 +88,8 @@ class Heights:
 
     @property
     def is_valid(self) -> bool:
-        """Whether 0 <= base < top <= MAX_OBSTACLE_HEIGHT_M, all finite."""
-        return (math.isfinite(self.base_m) and math.isfinite(self.top_m)
-                and 0.0 <= self.base_m < self.top_m <= MAX_OBSTACLE_HEIGHT_M)
+        """Whether 0 <= base < top <= MAX_OBSTACLE_HEIGHT_M, all finite (valid_heights)."""
+        return bool(valid_heights(self.base_m, self.top_m))
 
 
 def parse_length_m(value) -> Optional[float]:
@@ -111,9 +110,7 @@ def parse_length_m(value) -> Optional[float]:
         The length [m], or None if the value does not parse.
 
     """
-    if isinstance(value, bool):
-        return None
-    if isinstance(value, Real):
+    if is_real(value):
         return float(value)
     if not isinstance(value, str):
         return None
@@ -143,9 +140,7 @@ def parse_number(value) -> Optional[float]:
         The number, or None if the value does not parse.
 
     """
-    if isinstance(value, bool):
-        return None
-    if isinstance(value, Real):
+    if is_real(value):
         return float(value)
     if isinstance(value, str):
         match = _PLAIN.match(value)

@@ -57,13 +57,11 @@ from .anytime import AnytimeBest, Clock, ProgressCallback, StopRequest
 from .problem import Problem
 from .tour import build_tour, result_of, SolveResult, Tour
 from ..config import PlannerConfig
+from ..constants import MOVE_ABS_TOL, MOVE_REL_TOL, POINT_MARGIN_M
 from ..service_area import valid_service_points
 
 #: Largest number of users ordered by the exact dynamic programme.
 EXACT_MAX_N = 14
-
-#: Refined service points stay this far inside the exact region's boundary [m].
-POINT_MARGIN_M = 0.01
 
 #: Most sweeps of one point refinement.
 _MAX_SWEEPS = 200
@@ -317,7 +315,7 @@ def refine_on_grid(problem: Problem, order, pts: np.ndarray, nodes: list) -> Non
             j = int(np.argmin(cost))
             now = (remaining[k] * travel.leg_m(pts[u], prev)
                    + remaining[k + 1] * travel.leg_m(pts[u], nxt))
-            if cost[j] < now * (1.0 - 1e-12) - 1e-12:
+            if cost[j] < now * (1.0 - MOVE_REL_TOL) - MOVE_ABS_TOL:
                 pts[u] = cand[j]
                 moved = True
         if not moved:

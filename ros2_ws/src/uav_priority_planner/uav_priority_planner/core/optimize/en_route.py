@@ -10,6 +10,7 @@ from typing import Optional
 
 import numpy as np
 
+from ..constants import STEP_INSIDE_M
 from ..geometry.los import LosIndex
 from ..regions import first_entry, ServiceRegion
 from ..service_area import valid_service_points
@@ -17,8 +18,6 @@ from ..users import GroundUser
 
 #: Path samples evaluated per batch while looking for the first valid one.
 _BATCH = 512
-#: How far past the region's boundary the en-route service point is taken [m].
-STEP_INSIDE_M = 0.01
 
 
 def sample_path(path_m: np.ndarray, spacing_m: float) -> tuple:

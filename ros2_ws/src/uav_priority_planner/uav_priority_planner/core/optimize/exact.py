@@ -29,8 +29,9 @@ import numpy as np
 
 from .anytime import Clock, Progress
 from .tour import build_tour, SolveResult
+from ..constants import TIME_REL_TOL
 from ..errors import InvalidInputError
-from ..validate import finite_array, integer
+from ..validate import finite_array, integer, real
 
 #: Largest number of users the recursion accepts (2^n states per candidate).
 MAX_EXACT_USERS = 18
@@ -82,8 +83,7 @@ def _validate(times_s, sizes, weights, t_max_s: float, max_labels: int) -> tuple
         integer(k, f'sizes[{i}] (candidates of user {i})', lo=1)
     count = int(sizes.sum())
     c = finite_array(times_s, 'times_s', (count + 1, count + 1), unit='s', lo=0.0)
-    if math.isnan(float(t_max_s)):
-        raise InvalidInputError('t_max_s must be a number (inf for no limit), got nan')
+    real(t_max_s, 't_max_s', inf_ok=True, unit='s')
     integer(int(max_labels), 'max_labels', lo=1)
     return c, sizes.astype(np.int64), w, n
 
@@ -157,7 +157,7 @@ def _labels(c: np.ndarray, back: np.ndarray, owner: np.ndarray, cols: list, w: n
     """Pareto-label DP under T_max; returns (objective, columns) or None, or 'limit'."""
     n = w.size
     ncol = owner.size
-    tol = 1e-9 * max(1.0, abs(t_max_s))
+    tol = TIME_REL_TOL * max(1.0, abs(t_max_s))
     masks_all = np.arange(1 << n)
     bits = (masks_all[:, None] >> np.arange(n)[None, :]) & 1
     remaining = (1 - bits) @ w
@@ -261,7 +261,7 @@ def solve_exact(times_s, sizes, weights, t_max_s: float = math.inf,
     back = c[1:, 0].copy()
     starts = np.concatenate([[0], np.cumsum(sizes)])
     cols = [np.arange(starts[i], starts[i + 1]) for i in range(n)]
-    tol = 1e-9 * max(1.0, abs(t_max_s))
+    tol = TIME_REL_TOL * max(1.0, abs(t_max_s))
 
     def result(status: str, message: str, objective: float, seq: list) -> ExactResult:
         order = [int(owner[q]) for q in seq]

@@ -38,15 +38,11 @@ import math
 import numba
 import numpy as np
 
+from ..constants import EXCESS_TOL_M, MOVE_REL_TOL, SWEEP_REL_TOL
+
 #: Golden-section iterations per edge (interval shrinks to 0.618^60 ~ 3e-13 of the edge).
 _GOLDEN_ITERATIONS = 60
 _INV_PHI = (math.sqrt(5.0) - 1.0) / 2.0
-#: Relative objective decrease below which a move counts as no change.
-_REL_TOL = 1e-12
-#: Relative objective decrease below which a refinement sweep counts as no change.
-SWEEP_REL_TOL = 1e-7
-#: Absolute tolerance on the length excess [m] (see :func:`better`).
-_EXCESS_TOL_M = 1e-9
 
 
 @numba.njit(cache=True)
@@ -265,16 +261,16 @@ def better(lat_a, len_a, lat_b, len_b, budget):
     """
     Return True if tour a beats tour b: less excess over the budget, then less latency.
 
-    Lengths, budget and the excess tolerance ``_EXCESS_TOL_M`` share one unit (metres in the
+    Lengths, budget and the excess tolerance ``EXCESS_TOL_M`` share one unit (metres in the
     local search; the default solver's rounds pass excess seconds with a budget of 0).
     """
     ex_a = max(len_a - budget, 0.0)
     ex_b = max(len_b - budget, 0.0)
-    if ex_a < ex_b - _EXCESS_TOL_M:
+    if ex_a < ex_b - EXCESS_TOL_M:
         return True
-    if ex_a > ex_b + _EXCESS_TOL_M:
+    if ex_a > ex_b + EXCESS_TOL_M:
         return False
-    return lat_a < lat_b * (1.0 - _REL_TOL)
+    return lat_a < lat_b * (1.0 - MOVE_REL_TOL)
 
 
 @numba.njit(cache=True)

@@ -30,7 +30,8 @@ import numpy as np
 from scipy import sparse
 from scipy.optimize import Bounds, LinearConstraint, milp
 
-from ..errors import InvalidInputError
+from ..constants import NONMETRIC_TOL_S, TIME_REL_TOL, ZERO_ARC_REL_TOL, ZERO_WEIGHT_REL_TOL
+from ..validate import choice, finite_array, real
 
 #: Model names accepted by :func:`solve_order_milp`.
 FORMS = ('flow', 'bigm')
@@ -71,22 +72,12 @@ class OrderResult:
 
 
 def _validate(times_s, weights, t_max_s: float, form: str, time_limit_s: float) -> tuple:
-    c = np.asarray(times_s, dtype=float)
-    w = np.asarray(weights, dtype=float).reshape(-1)
+    w = finite_array(np.asarray(weights, dtype=float).reshape(-1), 'weights', (None,), lo=0.0)
     n = w.size
-    if c.ndim != 2 or c.shape != (n + 1, n + 1):
-        raise InvalidInputError(f'times_s must be ({n + 1}, {n + 1}) for {n} weights, '
-                                f'got {c.shape}')
-    if not np.all(np.isfinite(c)) or np.any(c < 0.0):
-        raise InvalidInputError('times_s must be finite and >= 0')
-    if not np.all(np.isfinite(w)) or np.any(w < 0.0):
-        raise InvalidInputError('weights must be finite and >= 0')
-    if math.isnan(float(t_max_s)):
-        raise InvalidInputError('t_max_s must be a number (inf for no limit), got nan')
-    if form not in FORMS:
-        raise InvalidInputError(f'form must be one of {FORMS}, got {form!r}')
-    if not float(time_limit_s) > 0.0:
-        raise InvalidInputError(f'time_limit_s must be > 0, got {time_limit_s}')
+    c = finite_array(times_s, 'times_s', (n + 1, n + 1), unit='s', lo=0.0)
+    real(t_max_s, 't_max_s', inf_ok=True, unit='s')
+    choice(form, 'form', FORMS)
+    real(time_limit_s, 'time_limit_s', lo=0.0, lo_open=True, inf_ok=True, unit='s')
     return c, w, n
 
 
@@ -103,7 +94,7 @@ def _tour(order: list, c: np.ndarray, w: np.ndarray) -> tuple:
 
 
 def _fits(mission_s: float, t_max_s: float) -> bool:
-    return mission_s <= t_max_s + 1e-9 * max(1.0, abs(t_max_s))
+    return mission_s <= t_max_s + TIME_REL_TOL * max(1.0, abs(t_max_s))
 
 
 def _no_solution(status: str, message: str, gap: float = math.nan) -> OrderResult:
@@ -168,12 +159,12 @@ def _model_bigm(c: np.ndarray, w: np.ndarray, t_max_s: float, arcs: list):
     if math.isfinite(t_max_s):
         hi = np.minimum(hi, t_max_s - sp[:, 0])
     lo[0] = hi[0] = 0.0                                         # t_0 = 0
-    if np.any(lo[1:] > hi[1:] + 1e-9 * max(1.0, horizon)):
+    if np.any(lo[1:] > hi[1:] + TIME_REL_TOL * max(1.0, horizon)):
         return None
     hi = np.maximum(hi, lo)
     nt = n
     uses_rank = []
-    tol = 1e-6 * max(1.0, float(c.max()))
+    tol = ZERO_ARC_REL_TOL * max(1.0, float(c.max()))
     for a, (i, j) in enumerate(arcs):
         if i >= 1 and j >= 1 and c[i, j] <= tol:
             uses_rank.append(a)
@@ -210,7 +201,7 @@ def _model_bigm(c: np.ndarray, w: np.ndarray, t_max_s: float, arcs: list):
         # this is the bound t_i <= T_max - c_i0 already set; otherwise a row, relaxed by
         # (c_i0 - sp_i0) when another user is last.
         for a, (i, j) in enumerate(arcs):
-            if j == 0 and c[i, 0] - sp[i, 0] > 1e-12:
+            if j == 0 and c[i, 0] - sp[i, 0] > NONMETRIC_TOL_S:
                 rows.add([na + i - 1, a], [1.0, c[i, 0] - sp[i, 0]], -np.inf,
                          t_max_s - sp[i, 0])
     obj = np.zeros(nvar)
@@ -232,7 +223,7 @@ def _model_flow(c: np.ndarray, w: np.ndarray, t_max_s: float, arcs: list):
     # A subtour of users S with w(S) > 0 violates conservation (its net inflow, 0, must be
     # w(S)); zero-weight users could form subtours, so then a count flow (one unit per user)
     # is added as well.
-    count = bool(np.any(w <= 1e-9 * max(total, 1e-300)))
+    count = bool(np.any(w <= ZERO_WEIGHT_REL_TOL * max(total, 1e-300)))
     gcol = {a: na + nf + k for k, a in enumerate(user_arcs)} if count else {}
     nvar = na + nf * (2 if count else 1)
     rows = _Rows()
