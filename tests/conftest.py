@@ -1,31 +1,19 @@
-"""Shared fixtures of the repo-level tests: ROS contexts on their own domain, loopback only."""
+"""
+The repo tests' shared setup: the package tests' helpers importable by name, the ROS fixtures.
 
-import itertools
-import os
+The helper modules live with the package tests (``ros2_ws/src/uav_priority_planner/test``:
+plan_oracle, bag_recorder, ros_domains, ...); their folder goes on sys.path here, so the tests
+of this folder import them by name too. Importing ``ros_env`` from ros_domains registers that
+fixture (own ROS domain, DDS on loopback) for the tests here; the package tests' conftest.py
+imports it from the same module, so both trees share one domain counter.
+"""
+
 import pathlib
 import sys
 
-import pytest
+PACKAGE_TESTS = str(pathlib.Path(__file__).resolve().parents[1]
+                    / 'ros2_ws' / 'src' / 'uav_priority_planner' / 'test')
+if PACKAGE_TESTS not in sys.path:
+    sys.path.insert(0, PACKAGE_TESTS)
 
-# Every test that starts nodes keeps DDS on this machine.
-os.environ['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'
-# The package tests' independent plan checker.
-sys.path.insert(0, str(pathlib.Path(__file__).resolve().parents[1]
-                       / 'ros2_ws' / 'src' / 'uav_priority_planner' / 'test'))
-
-_domains = itertools.count()
-
-
-def next_domain_id() -> int:
-    """Return a ROS domain id (1..100) that no other test of this run uses."""
-    return 1 + (os.getpid() * 7 + next(_domains)) % 100
-
-
-@pytest.fixture
-def ros_env(tmp_path):
-    """Return an environment for subprocesses that start nodes: own domain, loopback."""
-    env = dict(os.environ)
-    env['ROS_DOMAIN_ID'] = str(next_domain_id())
-    env['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'
-    env['ROS_LOG_DIR'] = str(tmp_path / 'ros_log')
-    return env
+from ros_domains import ros_env  # noqa: E402,F401  (a conftest's fixture: by import)

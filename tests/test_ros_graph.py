@@ -14,12 +14,12 @@ import time
 
 from action_msgs.msg import GoalStatus
 from bag_recorder import BagRecorder
-from conftest import next_domain_id
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
 from nav_msgs.msg import Path
 from plan_oracle import check_plan
 import pytest
 from rclpy.parameter import Parameter
+from ros_domains import next_domain_id
 from rosbags.rosbag2 import Reader
 from uav_planner_msgs.action import PlanMission, UploadMission
 from uav_planner_msgs.msg import (GroundUser as GroundUserMsg, GroundUserArray, MissionProgress,

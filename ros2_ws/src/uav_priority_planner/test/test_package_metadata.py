@@ -4,8 +4,9 @@ Package metadata that colcon, ament and ``ros2 run`` rely on, checked without bu
 Both package.xml files are format 3 and pass catkin_pkg's validation; setup.py (parsed, not
 run) finds its packages with find_packages and agrees with package.xml on name and version;
 every console_scripts entry point names a module file of the source tree that defines the
-function; and the launch file starts only executables that setup.py installs. No node is
-imported here.
+function; the launch file starts only executables that setup.py installs; and the test
+folders are no packages (find_packages would install them) and mirror the package's folders.
+No node is imported here.
 """
 
 import ast
@@ -20,6 +21,7 @@ SETUP_PY = PACKAGE_DIR / 'setup.py'
 LAUNCH_FILE = PACKAGE_DIR / 'launch' / 'bringup.launch.py'
 PACKAGE_DIRS = ('uav_priority_planner', 'uav_planner_msgs')
 LAUNCHED_EXECUTABLES = {'map_server', 'user_registry', 'planner', 'mavlink_bridge'}
+TEST_DIR = PACKAGE_DIR / 'test'
 
 
 def _setup_call():
@@ -113,6 +115,22 @@ def test_setup_py_uses_find_packages():
     assert (isinstance(packages, ast.Call) and isinstance(packages.func, ast.Name)
             and packages.func.id == 'find_packages'), \
         f'setup(packages=...) is not a find_packages(...) call: {ast.unparse(packages)}'
+
+
+def test_test_folders_are_not_packages():
+    # find_packages(exclude=['test']) leaves out test/ only: with an __init__.py in test/ and
+    # test/core/, 'test.core' would be installed as a package of its own.
+    found = sorted(str(p.relative_to(PACKAGE_DIR)) for p in TEST_DIR.rglob('__init__.py'))
+    assert not found, f'test folders must not be packages: {found}'
+
+
+def test_test_folders_mirror_the_package():
+    # The test of uav_priority_planner/core/maps/osm.py is under test/core/maps/, and so on.
+    package = PACKAGE_DIR / 'uav_priority_planner'
+    folders = {path.parent.relative_to(TEST_DIR) for path in TEST_DIR.rglob('test_*.py')}
+    assert pathlib.Path('core', 'optimize') in folders, f'no tests found under {TEST_DIR}'
+    strays = sorted(str(folder) for folder in folders if not (package / folder).is_dir())
+    assert not strays, f'test folders with no package folder of the same path: {strays}'
 
 
 def test_setup_py_agrees_with_package_xml():

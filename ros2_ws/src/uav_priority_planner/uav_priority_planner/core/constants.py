@@ -137,7 +137,13 @@ SIMPLIFY_HEIGHT_SLACK_M = 1e-9
 #: A merge within ``max_area_growth`` to rounding: the area limit is widened by this [m^2].
 SIMPLIFY_AREA_SLACK_M2 = 1e-9
 
-# -- Missions -----------------------------------------------------------------------------
+# -- Plans and missions -------------------------------------------------------------------
+
+#: Two service events within this time [s] and this distance [m] of each other are one
+#: waypoint of the plan (users served together at one stop, or on the way through it).
+EVENT_MERGE_S = 1e-9
+#: (see ``EVENT_MERGE_S``) [m].
+EVENT_MERGE_M = 1e-9
 
 #: A plan's first and last waypoints are the station when within this distance of it,
 #: horizontally [m] (the plan writes them from the station's own coordinates).

@@ -15,6 +15,7 @@ import numpy as np
 import shapely
 
 from .config import Config
+from .constants import EVENT_MERGE_M, EVENT_MERGE_S
 from .frames import geodetic_to_enu
 from .geometry.los import LosIndex
 from .obstacles import ObstacleMap
@@ -24,6 +25,11 @@ from .optimize.solve import solve
 from .plan import Plan, PlannedUser, Waypoint
 from .service_area import service_area_grid
 from .users import GroundUser
+
+
+#: Least time limit of one attempt of the energy loop [s]: an attempt that starts just before
+#: the shared limit still gets this much (a positive limit, as the config requires).
+MIN_ATTEMPT_S = 1e-3
 
 
 @dataclass(frozen=True)
@@ -162,7 +168,8 @@ def plan_mission(obstacle_map: ObstacleMap, users: Sequence[GroundUser], config:
         problem = Problem(servable, vehicle, config.planner.iw, los,
                           _warm_points(warm_start, servable))
         settings = dataclasses.replace(config.planner,
-                                       time_limit_s=max(deadline - time.monotonic(), 1e-3))
+                                       time_limit_s=max(deadline - time.monotonic(),
+                                                        MIN_ATTEMPT_S))
         result = solve(problem, settings, optimizing, stop)
         first = first or (result, problem)
         fits = result.tour is not None and result.feasible
@@ -256,7 +263,8 @@ def build_plan(obstacle_map: ObstacleMap, areas, problem: Problem, result, confi
                           float(climb_s), ())]
     for t, xyz, uid, dwell in events:
         last = waypoints[-1]
-        if abs(last.t_s - t) <= 1e-9 and np.allclose(last.position(), xyz, atol=1e-9):
+        if (abs(last.t_s - t) <= EVENT_MERGE_S
+                and np.allclose(last.position(), xyz, atol=EVENT_MERGE_M)):
             waypoints[-1] = dataclasses.replace(last, serves=last.serves + (uid,),
                                                 dwell_s=last.dwell_s + dwell)
         else:

@@ -371,7 +371,7 @@ def convergence_section(res: Results) -> tuple:
              f'{res.map_info[s.maps[0]]["altitude_m"]:.0f} m; every method runs '
              f'{conv.budget_s:g} s of wall-clock time per instance through '
              "`core.optimize.solve.solve` with the instance's seed and no iteration bound; "
-             '`on_progress` records the best objective at every improvement. "Paper best": '
+             'its progress records give the best objective at every improvement. "Paper best": '
              'the best objective any of Algorithms 4, 5, 6 reached on the instance; '
              '"best known": the best of all four methods.', '',
              '| method | first tour | within 5 % of paper best | within 1 % of paper best | '

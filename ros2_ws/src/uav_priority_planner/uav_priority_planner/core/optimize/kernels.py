@@ -477,3 +477,7 @@ def warm_up() -> None:
     d0 = np.linalg.norm(xy, axis=1)
     local_search(order.copy(), dist, d0, w, w, np.inf, 10)
     latency_dp(d0, dist, w, w)
+    # Called from Python too (the default solver ranks its rounds with them), not only from
+    # inside the kernels above: compiled for those calls as well.
+    lat, length = evaluate(order, dist, d0, w, w)
+    better(lat, length, lat, length, 0.0)

@@ -17,10 +17,15 @@ from ..geometry.los import LosIndex
 from ..validate import finite_array, real
 
 
-def _frozen(values) -> np.ndarray:
-    arr = np.array(values, dtype=float)
-    arr.setflags(write=False)
-    return arr
+def _array(values) -> np.ndarray:
+    """
+    Return a new float64 array of ``values``.
+
+    It stays writable although nothing may write to it: the compiled kernels take these
+    arrays as they are, and numba compiles a read-only array as another type (a second
+    compilation, seconds long, at the first plan, outside :func:`kernels.warm_up`'s).
+    """
+    return np.array(values, dtype=float)
 
 
 @dataclass(frozen=True, eq=False)
@@ -46,7 +51,7 @@ class Vehicle:
     Attributes
     ----------
     above_m : (3,) float
-        The point above the station at the flight altitude [m] (read-only).
+        The point above the station at the flight altitude [m] (not to be modified).
     climb_s : float
         Time of the climb from the station to the flight altitude (and of the descent) [s].
     tour_budget_s : float
@@ -79,7 +84,7 @@ class Vehicle:
         if station[2] >= self.altitude_m:
             raise InvalidInputError(f'station height {station[2]:.1f} m is not below the '
                                     f'flight altitude {self.altitude_m:.1f} m')
-        setattr_(self, 'above_m', _frozen([station[0], station[1], self.altitude_m]))
+        setattr_(self, 'above_m', _array([station[0], station[1], self.altitude_m]))
         setattr_(self, 'climb_s', (self.altitude_m - station[2]) / self.speed_mps)
 
     @property
@@ -112,9 +117,9 @@ class Problem:
     Attributes
     ----------
     weights : (n,) float
-        w^I_w of each user (read-only).
+        w^I_w of each user (not to be modified).
     dwell_s : (n,) float
-        Each user's service (hover) time [s] (read-only).
+        Each user's service (hover) time [s] (not to be modified).
 
     Raises
     ------
@@ -152,9 +157,8 @@ class Problem:
             for i, p in enumerate(warm)))
         if self.travel is None:
             setattr_(self, 'travel', StraightLineTravel(self.vehicle.speed_mps))
-        setattr_(self, 'weights', _frozen([a.user.w for a in self.areas]) ** self.iw)
-        self.weights.setflags(write=False)
-        setattr_(self, 'dwell_s', _frozen([a.user.dwell_s for a in self.areas]))
+        setattr_(self, 'weights', _array([a.user.w for a in self.areas]) ** self.iw)
+        setattr_(self, 'dwell_s', _array([a.user.dwell_s for a in self.areas]))
 
     @property
     def n(self) -> int:

@@ -2,11 +2,11 @@
 
 import threading
 
-from conftest import next_domain_id
 import pytest
 import rclpy
 from rclpy.context import Context
 from rclpy.executors import MultiThreadedExecutor
+from ros_domains import next_domain_id
 from uav_planner_msgs.action import PlanMission
 from uav_planner_msgs.msg import GroundUserArray
 

@@ -12,13 +12,11 @@ import itertools
 import math
 import types
 
+from box_scenes import check, config, make, one_node_each, scene, settings
 from latency_oracle import exact, min_weighted_latency_order, times_s
 import numpy as np
 from plan_oracle import check_plan
 import pytest
-from test_default_solver import check, one_node_each
-from test_optimize import config, scene
-from test_solve import make, settings
 
 from uav_priority_planner.core.config import METHODS
 from uav_priority_planner.core.errors import InvalidInputError

@@ -5,7 +5,7 @@ import math
 from builtin_interfaces.msg import Time
 import pytest
 from rclpy.serialization import deserialize_message, serialize_message
-from test_mission import dwell_tour_plan, tiny_plan
+from sample_plans import dwell_tour_plan, tiny_plan
 from uav_planner_msgs.msg import Plan as PlanMsg
 
 from uav_priority_planner.core.errors import InvalidInputError

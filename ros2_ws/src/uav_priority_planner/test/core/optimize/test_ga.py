@@ -3,10 +3,10 @@
 import itertools
 import math
 
+from box_scenes import scene
 import numpy as np
 from plan_oracle import sampled_blocked
 import pytest
-from test_optimize import scene
 
 from uav_priority_planner.core.config import GAConfig, LinkConfig, PlannerConfig
 from uav_priority_planner.core.errors import ConfigError

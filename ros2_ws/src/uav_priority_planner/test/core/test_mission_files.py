@@ -15,7 +15,7 @@ import pathlib
 from hypothesis import given, settings, strategies as st
 import pymap3d
 import pytest
-from test_mission import dwell_plan, dwell_tour_plan, f32, make_plan, tiny_plan
+from sample_plans import dwell_plan, dwell_tour_plan, f32, make_plan, tiny_plan
 from uav_priority_planner import cli
 from uav_priority_planner.core import mission_files
 from uav_priority_planner.core.errors import InvalidInputError
@@ -26,7 +26,7 @@ from uav_priority_planner.core.mission_files import (
     export_mission, from_qgc_plan, from_wpl, read_mission_file, to_qgc_plan, to_wpl)
 from uav_priority_planner.core.plan import Plan, plan_summary, Waypoint
 
-DOC_PLAN = pathlib.Path(__file__).resolve().parent / 'data' / 'qgc_plan_doc_example.plan'
+DOC_PLAN = pathlib.Path(__file__).resolve().parents[1] / 'data' / 'qgc_plan_doc_example.plan'
 # The keys QGroundControl's MissionItem::save writes for a SimpleItem.
 ITEM_KEYS = ('autoContinue', 'command', 'doJumpId', 'frame', 'params', 'type')
 PROFILES = ('px4', 'ardupilot')
@@ -129,8 +129,8 @@ def test_mavlink_doc_wpl_example_imports():
 
 def test_px4_wpl_hand_written():
     text = to_wpl(mission_items_from_plan(tiny_plan(), 3.0), 'px4', home_position(tiny_plan()))
-    # The tiny plan's mission (see test_mission): line 0 the home (station: 47 N, 8 E,
-    # 2.5 + 500 m AMSL, frame 0), then the items from index 1 in frame 3.
+    # The tiny plan's mission (sample_plans.py, items in test_mission): line 0 the home
+    # (station: 47 N, 8 E, 2.5 + 500 m AMSL, frame 0), then the items from index 1 in frame 3.
     expected = [
         'QGC WPL 110',
         '0\t1\t0\t16\t0\t0\t0\t0\t47.0\t8.0\t502.5\t1',

@@ -2,10 +2,10 @@
 
 import json
 
+from box_scenes import config, scene
 import numpy as np
 import pytest
 import shapely
-from test_optimize import config, scene
 
 from uav_priority_planner import cli
 from uav_priority_planner.core.maps.cuboid_json import write_cuboid_json

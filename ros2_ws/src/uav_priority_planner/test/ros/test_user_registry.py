@@ -26,8 +26,8 @@ from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rclpy.serialization import deserialize_message
+from registry_v1 import make_v1_database
 from rosbags.rosbag2 import Reader
-from test_registry_store import make_v1_database
 from uav_planner_msgs.msg import (Cuboid, GroundUser as GroundUserMsg, GroundUserArray,
                                   ObstacleMap)
 from uav_planner_msgs.srv import RegisterUsers, RemoveUsers

@@ -6,7 +6,7 @@ from ament_index_python.packages import get_package_share_directory
 from uav_priority_planner.ros import qos
 import yaml
 
-SOURCE = pathlib.Path(__file__).resolve().parents[1] / 'ros2_ws' / 'src' / 'uav_priority_planner'
+SOURCE = pathlib.Path(__file__).resolve().parents[2]
 
 
 def test_rviz_config_shows_markers_and_path_with_the_publishers_qos():

@@ -20,11 +20,15 @@ import time
 
 import numpy as np
 import pytest
+from registry_v1 import make_v1_database
 
 from uav_priority_planner.core.registry_store import (
     ACCEPTED, Bounds, DUPLICATE, INVALID, MAX_ID_BYTES, NOT_FOUND, RegistryStore,
     RegistryStoreError, STALE, UNCHANGED, UserReport)
 
+#: The package's source folder (holds uav_priority_planner/): the crash test's writer imports
+#: the store from there.
+PACKAGE_DIR = pathlib.Path(__file__).resolve().parents[2]
 S = 1_000_000_000           # ns per s
 NOW = 1_700_000_000 * S     # the caller's clock in these tests [ns]
 
@@ -312,48 +316,6 @@ def test_bounds_around_a_map_and_their_checks():
 
 # -- dwell time, and files of the previous schema -----------------------------------------
 
-#: Schema version 1 as released (before dwell_s), copied from git (``git show
-#: 6216127:.../core/registry_store.py``, ``_SCHEMA`` and the version row ``_open`` wrote):
-#: files that registry wrote must still open.
-V1_SCHEMA = (
-    """CREATE TABLE IF NOT EXISTS meta (
-    key TEXT PRIMARY KEY NOT NULL,
-    value TEXT NOT NULL
-)""",
-    """CREATE TABLE IF NOT EXISTS users (
-    id TEXT PRIMARY KEY NOT NULL
-        CHECK (length(CAST(id AS BLOB)) BETWEEN 1 AND 256),
-    removed INTEGER NOT NULL CHECK (removed IN (0, 1)),
-    x_m REAL,
-    y_m REAL,
-    z_m REAL,
-    w REAL,
-    stamp_ns INTEGER NOT NULL CHECK (stamp_ns >= 0),
-    version INTEGER NOT NULL CHECK (version >= 1),
-    CHECK (removed = 1 OR (x_m IS NOT NULL AND y_m IS NOT NULL AND z_m IS NOT NULL
-                           AND w > 0 AND w <= 1))
-)""",
-    """CREATE TRIGGER IF NOT EXISTS users_version_increases BEFORE UPDATE ON users
-WHEN NEW.version <= OLD.version
-BEGIN
-    SELECT RAISE(ABORT, 'user version must increase');
-END""",
-    "INSERT INTO meta (key, value) VALUES ('schema_version', '1')",
-)
-
-
-def make_v1_database(path, rows):
-    """Write a registry file as the schema version 1 registry did; ``rows``: its users rows."""
-    conn = sqlite3.connect(path)
-    conn.execute('PRAGMA journal_mode=WAL')
-    for statement in V1_SCHEMA:
-        conn.execute(statement)
-    conn.executemany('INSERT INTO users (id, removed, x_m, y_m, z_m, w, stamp_ns, version) '
-                     'VALUES (?, ?, ?, ?, ?, ?, ?, ?)', rows)
-    conn.commit()
-    conn.close()
-
-
 def _dwells(store):
     return {r.user_id: (r.user.dwell_s, r.stamp_ns, r.version) for r in store.users()}
 
@@ -535,8 +497,7 @@ def test_sigkill_during_a_stream_of_batches_loses_no_acknowledged_batch(tmp_path
     rng = random.Random(6)
     env = dict(os.environ)
     env['PYTHONPATH'] = os.pathsep.join(
-        [str(pathlib.Path(__file__).resolve().parents[1] / 'ros2_ws' / 'src'
-             / 'uav_priority_planner')] + [p for p in [env.get('PYTHONPATH')] if p])
+        [str(PACKAGE_DIR)] + [p for p in [env.get('PYTHONPATH')] if p])
     committed = 0
     report = []
     for run in range(CRASH_RUNS):

@@ -22,7 +22,7 @@ from uav_priority_planner.core.frames import enu_to_geodetic, geodetic_to_enu, G
 from uav_priority_planner.core.maps import load_map, write_cuboid_json
 from uav_priority_planner.core.obstacles import CuboidSet
 
-DATA = pathlib.Path(__file__).resolve().parent / 'data'
+DATA = pathlib.Path(__file__).resolve().parents[2] / 'data'
 STEM = 'helsinki_senate_square'
 OSM = DATA / f'{STEM}.osm'
 GEOJSON = DATA / f'{STEM}_epsg3067.geojson'

@@ -4,11 +4,10 @@ import dataclasses
 import itertools
 import math
 
+from box_scenes import check, config, make, scene, settings, with_areas
 import numpy as np
 from plan_oracle import check_plan
 import pytest
-from test_default_solver import check, problem, with_areas
-from test_optimize import config, scene
 
 from uav_priority_planner.core.config import METHODS
 from uav_priority_planner.core.errors import InvalidInputError
@@ -16,15 +15,6 @@ from uav_priority_planner.core.optimize.anytime import Progress
 from uav_priority_planner.core.optimize.exact import spread_candidates
 from uav_priority_planner.core.optimize.solve import solve
 from uav_priority_planner.core.planning import plan_mission
-
-
-def make(seed=5, n_users=6, **planner):
-    """Return (problem, config) of a seeded scene (6 users by default)."""
-    return problem(seed, n_users=n_users, **planner)
-
-
-def settings(cfg, method, seed=0, time_limit_s=600.0):
-    return dataclasses.replace(cfg.planner, method=method, seed=seed, time_limit_s=time_limit_s)
 
 
 @pytest.mark.parametrize('method', METHODS)

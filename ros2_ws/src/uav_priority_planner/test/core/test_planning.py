@@ -1,68 +1,15 @@
-"""Optimizer: exact DP against brute force; Algorithm 6 plans checked independently."""
+"""core/planning.plan_mission end to end: every method's plan checked independently."""
 
 import dataclasses
-import itertools
 
-from latency_oracle import min_weighted_latency_order, times_s, weighted_latency
-import numpy as np
+from box_scenes import config, scene
 from plan_oracle import check_plan
 import pytest
-import shapely
 
 from uav_priority_planner.core.config import load_config
 from uav_priority_planner.core.errors import InvalidInputError
-from uav_priority_planner.core.frames import GeodeticOrigin
-from uav_priority_planner.core.obstacles import CuboidSet, ObstacleMap
 from uav_priority_planner.core.planning import plan_mission
 from uav_priority_planner.core.users import GroundUser
-
-
-@pytest.mark.parametrize('n', [1, 2, 3, 5, 7])
-def test_dp_matches_brute_force(n):
-    rng = np.random.default_rng(n)
-    for _ in range(8):
-        pts = np.column_stack([rng.uniform(-500, 500, (n, 2)), np.full(n, 80.0)])
-        times = times_s([0.0, 0.0, 80.0], pts, 5.0)
-        w = rng.uniform(0.01, 1.0, n) ** 2
-        order, objective = min_weighted_latency_order(times, w)
-        brute = min(weighted_latency(p, times, w) for p in itertools.permutations(range(n)))
-        assert sorted(order) == list(range(n))
-        assert objective == pytest.approx(brute, rel=1e-12)
-        assert weighted_latency(order, times, w) == pytest.approx(objective, rel=1e-12)
-
-
-def test_weighted_latency_by_hand():
-    # Depot at 0, points at x = 10 and x = 30 (speed 1): order (0, 1) -> t = 10, 30.
-    pts = np.array([[10.0, 0, 0], [30.0, 0, 0]])
-    times = times_s([0, 0, 0], pts, 1.0)
-    assert weighted_latency([0, 1], times, [1.0, 2.0]) == pytest.approx(10 + 60)
-    assert weighted_latency([1, 0], times, [1.0, 2.0]) == pytest.approx(50 + 60)
-    assert min_weighted_latency_order(times, [1.0, 2.0]) == ([0, 1], pytest.approx(70.0))
-    with pytest.raises(InvalidInputError):
-        times_s([0, 0, 0], pts, 0.0)
-
-
-def scene(seed=3, n_boxes=60, n_users=8):
-    """Return (map, users): random boxes and users on open ground."""
-    rng = np.random.default_rng(seed)
-    cub = CuboidSet(rng.uniform(-400, 400, (n_boxes, 2)), rng.uniform(10, 40, n_boxes),
-                    rng.uniform(10, 40, n_boxes), rng.uniform(-1, 1, n_boxes),
-                    np.zeros(n_boxes), rng.uniform(5, 60, n_boxes))
-    fps = cub.footprints()
-    users = []
-    while len(users) < n_users:
-        x, y = rng.uniform(-380, 380, 2)
-        if not any(f.buffer(2.0).contains_properly(shapely.Point(x, y))
-                   for f in fps):
-            users.append(GroundUser(f'u{len(users)}', float(x), float(y), 0.0,
-                                    float(1 - rng.random())))
-    return ObstacleMap(GeodeticOrigin(25.32, 51.53, 0.0), cub, 'synthetic'), users
-
-
-def config(**planner):
-    planner.setdefault('method', 'alg6')
-    return load_config(None, {'planner.iterations': 40, 'service_area.grid_spacing_m': 10.0,
-                              **{f'planner.{k}': v for k, v in planner.items()}})
 
 
 def test_alg6_plan_passes_the_independent_checker():
@@ -144,20 +91,6 @@ def test_station_above_altitude_is_rejected_before_any_service_area():
     with pytest.raises(InvalidInputError, match='not below the flight altitude'):
         plan_mission(obstacle_map, users, cfg, seen.append)
     assert seen == []
-
-
-def test_objective_trades_time_for_priority():
-    # For fixed points, the I_w = 0 order minimizes the plain sum of service times, and the
-    # I_w = 4 order serves the weights earlier: each is optimal for its own objective.
-    rng = np.random.default_rng(21)
-    for _ in range(20):
-        pts = np.column_stack([rng.uniform(-500, 500, (7, 2)), np.full(7, 80.0)])
-        times = times_s([0.0, 0.0, 80.0], pts, 5.0)
-        w = rng.uniform(0.05, 1.0, 7)
-        o0, _ = min_weighted_latency_order(times, w ** 0)
-        o4, _ = min_weighted_latency_order(times, w ** 4)
-        assert weighted_latency(o0, times, w ** 0) <= weighted_latency(o4, times, w ** 0) + 1e-9
-        assert weighted_latency(o4, times, w ** 4) <= weighted_latency(o0, times, w ** 4) + 1e-9
 
 
 def test_ga_method_through_plan_mission_passes_the_checker():

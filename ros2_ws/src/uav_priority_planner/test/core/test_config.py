@@ -9,7 +9,7 @@ from uav_priority_planner.core.config import (Config, default_config_yaml, load_
                                               PlannerConfig, UavConfig)
 from uav_priority_planner.core.errors import ConfigError
 
-SHIPPED = pathlib.Path(__file__).resolve().parents[1] / 'config' / 'default.yaml'
+SHIPPED = pathlib.Path(__file__).resolve().parents[2] / 'config' / 'default.yaml'
 
 
 def test_shipped_default_yaml_is_the_defaults():

@@ -1,22 +1,53 @@
-"""The default optimizer: tours checked independently, against Algorithm 6 and the exact DP."""
+"""
+Seeded box scenes of the optimizer, planning and view tests, and an independent tour checker.
+
+A scene is random oriented boxes with users on open ground around them (:func:`scene`);
+:func:`config` is the small configuration the tests plan with; :func:`problem` and
+:func:`make` give the optimizer's problem of a scene's servable users. :func:`check_tour`
+recomputes a tour from scratch (every time and position, the objective, line of sight by
+sampling) and :func:`check` calls it with a problem's quantities. A helper of the tests (not
+a test file): import it by name, the package tests' conftest.py puts this folder on sys.path.
+"""
 
 import dataclasses
 import math
 
 import numpy as np
 from plan_oracle import sampled_blocked
-import pytest
 import shapely
-from test_optimize import config, scene
 
+from uav_priority_planner.core.config import load_config
+from uav_priority_planner.core.frames import GeodeticOrigin
 from uav_priority_planner.core.geometry.los import LosIndex
-from uav_priority_planner.core.optimize.alg6 import solve_alg6
-from uav_priority_planner.core.optimize.default import solve_default
-from uav_priority_planner.core.optimize.exact import solve_exact
+from uav_priority_planner.core.obstacles import CuboidSet, ObstacleMap
 from uav_priority_planner.core.optimize.problem import Problem, Vehicle
-from uav_priority_planner.core.optimize.travel import StraightLineTravel
 from uav_priority_planner.core.planning import vehicle_of
 from uav_priority_planner.core.service_area import service_area_grid
+from uav_priority_planner.core.users import GroundUser
+
+
+def scene(seed=3, n_boxes=60, n_users=8):
+    """Return (map, users): random boxes and users on open ground."""
+    rng = np.random.default_rng(seed)
+    cub = CuboidSet(rng.uniform(-400, 400, (n_boxes, 2)), rng.uniform(10, 40, n_boxes),
+                    rng.uniform(10, 40, n_boxes), rng.uniform(-1, 1, n_boxes),
+                    np.zeros(n_boxes), rng.uniform(5, 60, n_boxes))
+    fps = cub.footprints()
+    users = []
+    while len(users) < n_users:
+        x, y = rng.uniform(-380, 380, 2)
+        if not any(f.buffer(2.0).contains_properly(shapely.Point(x, y))
+                   for f in fps):
+            users.append(GroundUser(f'u{len(users)}', float(x), float(y), 0.0,
+                                    float(1 - rng.random())))
+    return ObstacleMap(GeodeticOrigin(25.32, 51.53, 0.0), cub, 'synthetic'), users
+
+
+def config(**planner):
+    """Return the test configuration: Algorithm 6 by default, 40 iterations, a 10 m grid."""
+    planner.setdefault('method', 'alg6')
+    return load_config(None, {'planner.iterations': 40, 'service_area.grid_spacing_m': 10.0,
+                              **{f'planner.{k}': v for k, v in planner.items()}})
 
 
 def problem(seed, n_users=8, **planner):
@@ -30,6 +61,11 @@ def problem(seed, n_users=8, **planner):
     return Problem([a for a in areas if not a.empty], vehicle, cfg.planner.iw, los), cfg
 
 
+def make(seed=5, n_users=6, **planner):
+    """Return (problem, config) of a seeded scene (6 users by default)."""
+    return problem(seed, n_users=n_users, **planner)
+
+
 def with_areas(pb, areas=None, **vehicle):
     """Return ``pb`` with other areas and/or vehicle fields."""
     v = pb.vehicle
@@ -39,8 +75,29 @@ def with_areas(pb, areas=None, **vehicle):
     return Problem(pb.areas if areas is None else areas, Vehicle(**fields), pb.iw, pb.los)
 
 
+def settings(cfg, method, seed=0, time_limit_s=600.0):
+    """Return the config's planner settings with this method, seed and time limit."""
+    return dataclasses.replace(cfg.planner, method=method, seed=seed, time_limit_s=time_limit_s)
+
+
 def run(solver, pb, cfg, progress=None, **settings):
+    """Run one optimizer on ``pb`` with the config's planner settings, some replaced."""
     return solver(pb, dataclasses.replace(cfg.planner, **settings), progress)
+
+
+def one_node_each(areas, rng):
+    """
+    Return the areas with one random valid node each and no exact region.
+
+    Without the exact region the points stay on the grid: one node, one candidate.
+    """
+    single = []
+    for a in areas:
+        ij = np.argwhere(a.mask)
+        mask = np.zeros_like(a.mask)
+        mask[tuple(ij[rng.integers(len(ij))])] = True
+        single.append(dataclasses.replace(a, mask=mask, region=None))
+    return single
 
 
 def check(tour, pb):
@@ -103,85 +160,3 @@ def check_tour(tour, areas, station, altitude, speed, iw, cuboids):
         assert not sampled_blocked(p, user, cuboids, shrink_m=0.01)
         objective += area.user.w ** iw * t
     assert math.isclose(objective, tour.objective, rel_tol=1e-9)
-
-
-@pytest.mark.parametrize('seed', [3, 5, 7])
-def test_default_passes_the_checker_and_beats_alg6_with_the_same_budget(seed):
-    pb, cfg = problem(seed, iterations=100000, time_limit_s=1.0)
-    r6 = run(solve_alg6, pb, cfg)
-    seen = []
-    rd = run(solve_default, pb, cfg, seen.append)
-    assert rd.success and rd.feasible and rd.tour is not None
-    check(rd.tour, pb)
-    assert rd.tour.mission_time_s <= cfg.uav.t_max_s
-    assert rd.tour.objective <= r6.tour.objective + 1e-9
-    assert seen and all(p.iterations_total == 100000 and p.stage == 'optimizing' for p in seen)
-    bests = [p.best_objective_s for p in seen]
-    assert all(y <= x + 1e-9 for x, y in zip(bests, bests[1:]))      # best so far only falls
-    assert bests[-1] == pytest.approx(rd.tour.objective)
-
-
-def test_deterministic_per_seed_when_the_time_limit_does_not_bind():
-    pb, cfg = problem(5, n_users=6, iterations=4, time_limit_s=600.0)
-    a = run(solve_default, pb, cfg)
-    b = run(solve_default, pb, cfg)
-    assert a.status == b.status == 'completed' and a.iterations == 4
-    assert a.tour.objective == b.tour.objective
-    assert np.array_equal(a.tour.path_m, b.tour.path_m)
-    assert a.tour.service == b.tour.service
-
-
-def one_node_each(areas, rng):
-    """
-    Return the areas with one random valid node each and no exact region.
-
-    Without the exact region the points stay on the grid: one node, one candidate.
-    """
-    single = []
-    for a in areas:
-        ij = np.argwhere(a.mask)
-        mask = np.zeros_like(a.mask)
-        mask[tuple(ij[rng.integers(len(ij))])] = True
-        single.append(dataclasses.replace(a, mask=mask, region=None))
-    return single
-
-
-@pytest.mark.parametrize('seed', [2, 4])
-def test_one_valid_node_per_user_gives_the_exact_optimum(seed):
-    pb, cfg = problem(seed, n_users=7, iterations=3, time_limit_s=600.0)
-    single = with_areas(pb, one_node_each(pb.areas, np.random.default_rng(seed)))
-    rd = run(solve_default, single, cfg, en_route=False)
-    station, altitude = single.vehicle.station_m, single.vehicle.altitude_m
-    speed = cfg.uav.speed_mps
-    climb = (altitude - station[2]) / speed
-    w = np.array([a.user.w for a in single.areas]) ** cfg.planner.iw
-    above = [station[0], station[1], altitude]
-    pts = np.vstack([a.points_xyz_m for a in single.areas])
-    ex = solve_exact(StraightLineTravel(speed).times_s(above, pts), np.ones(len(w), int), w,
-                     t_max_s=cfg.uav.t_max_s - 2 * climb)
-    assert ex.success
-    assert rd.tour.objective == pytest.approx(ex.objective + climb * w.sum(), rel=1e-9)
-    check(rd.tour, single)
-    # With en-route service allowed the objective can only fall.
-    full = run(solve_default, single, cfg)
-    assert full.tour.objective <= rd.tour.objective + 1e-9
-    check(full.tour, single)
-
-
-def test_tight_energy_budget_is_respected_or_reported():
-    pb, cfg = problem(3, n_users=6, iterations=3, time_limit_s=600.0)
-    free = run(solve_default, pb, cfg)
-    tight = with_areas(pb, t_max_s=free.tour.mission_time_s * 0.999)
-    r = run(solve_default, tight, cfg)
-    assert r.success and r.tour is not None
-    assert r.feasible == (r.tour.mission_time_s <= tight.vehicle.t_max_s)
-    r = run(solve_default, with_areas(pb, t_max_s=20.0), cfg)
-    assert r.success and not r.feasible and 'exceeds t_max' in r.message
-
-
-def test_local_search_orders_many_users():
-    pb, cfg = problem(6, n_users=20, iterations=2, time_limit_s=600.0)
-    assert pb.n > 14                                             # beyond the exact DP
-    r = run(solve_default, pb, cfg)
-    assert r.success and r.tour is not None
-    check(r.tour, pb)

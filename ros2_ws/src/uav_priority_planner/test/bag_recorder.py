@@ -1,10 +1,12 @@
 """
 Record topics into a rosbag2 bag with the ``rosbags`` library (rosbag2 is not on PyPI).
 
-A helper of the tests that check what the graph published (``test_ros_graph.py``,
-``test_user_registry_node.py``). Messages are taken serialized (CDR) from rclpy and written
-as they are, so ``ros2 bag`` reads the bag. The project's own types are registered from the
-installed .msg files.
+A helper of the tests that check what the graph published (the repo's
+``tests/test_ros_graph.py``, this folder's ``ros/test_user_registry.py``), not a test file:
+both import it by name (the package tests' conftest.py, and the repo tests' one, put this
+folder on sys.path). Messages are taken serialized (CDR) from rclpy and written as they are,
+so ``ros2 bag`` reads the bag. The project's own types are registered from the installed .msg
+files.
 """
 
 import pathlib
