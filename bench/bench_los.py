@@ -24,12 +24,12 @@ Figures depend on the machine and its load: only ratios measured in the same run
 
 import argparse
 import pathlib
-import statistics
 import sys
 import time
 
 import numba
 import numpy as np
+from timing import median_time
 import trimesh
 
 REPO = pathlib.Path(__file__).resolve().parents[1]
@@ -48,27 +48,6 @@ STRTREE_SUBSET = 10_000
 PAPER_SUBSET = 200
 #: Target of issue 3 [s] for 1,000,000 segments.
 TARGET_S = 2.0
-
-
-def median_time(fn, repeat):
-    """
-    Return the median wall time of ``repeat`` calls of fn and its last result.
-
-    Parameters
-    ----------
-    fn
-        Function of no argument.
-    repeat
-        Number of timed calls.
-
-    """
-    times = []
-    result = None
-    for _ in range(repeat):
-        start = time.perf_counter()
-        result = fn()
-        times.append(time.perf_counter() - start)
-    return statistics.median(times), result
 
 
 def segments(obstacle_map, n, seed):

@@ -52,8 +52,9 @@ ORTOOLS_PATH = ROOT / '.bench' / 'ortools'
 def instance(downtown, los, n_users, seed, iw, budget_s, spacing_m=10.0, t_max_s=None):
     """Return (problem, config) for one seeded instance on the downtown."""
     sx, sy = roof_station_xy(downtown)
+    # The paper's altitude, above every tower, under a ceiling set for it (not the law's).
     cfg = load_config(None, {'station.x_m': sx, 'station.y_m': sy, 'uav.altitude_m': ALTITUDE_M,
-                             'uav.t_max_s': t_max_s,
+                             'uav.max_altitude_m': ALTITUDE_M, 'uav.t_max_s': t_max_s,
                              'planner.iw': iw, 'planner.seed': seed,
                              'planner.time_limit_s': budget_s, 'planner.iterations': 10**7,
                              'service_area.grid_spacing_m': spacing_m})

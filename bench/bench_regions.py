@@ -16,9 +16,10 @@ import argparse
 import math
 import statistics
 import time
-from typing import Callable, List
+from typing import List
 
 import numpy as np
+from timing import median_time
 
 from uav_priority_planner.core.config import LinkConfig
 from uav_priority_planner.core.geometry.los import LosIndex
@@ -32,32 +33,6 @@ from uav_priority_planner.core.synthetic import synthetic_downtown
 TARGET_REGION_S = 0.020
 #: Target: 1 m grid over the whole area, all users [s].
 TARGET_WHOLE_AREA_S = 5.0
-
-
-def timed(fn: Callable, repeats: int) -> tuple:
-    """
-    Run ``fn`` ``repeats`` times.
-
-    Parameters
-    ----------
-    fn
-        Function of no argument.
-    repeats
-        Number of runs, >= 1.
-
-    Returns
-    -------
-    tuple
-        (median wall time [s], result of the last run).
-
-    """
-    times = []
-    out = None
-    for _ in range(repeats):
-        t0 = time.perf_counter()
-        out = fn()
-        times.append(time.perf_counter() - t0)
-    return statistics.median(times), out
 
 
 def bbox_grid(x: float, y: float, r: float, spacing_m: float) -> tuple:
@@ -123,7 +98,7 @@ def main(argv: List[str] = None) -> int:
 
     region_s, regions = [], []
     for u, d in zip(users, d_max):
-        s, reg = timed(lambda: service_region(u, d, args.altitude, cub), args.repeats)
+        s, reg = median_time(lambda: service_region(u, d, args.altitude, cub), args.repeats)
         region_s.append(s)
         regions.append(reg)
 
@@ -133,7 +108,7 @@ def main(argv: List[str] = None) -> int:
     def raster_bbox():
         return [rasterize(reg, lo, 1.0, shape) for reg, (lo, shape) in zip(regions, grids)]
 
-    bbox_s, masks = timed(raster_bbox, args.repeats)
+    bbox_s, masks = median_time(raster_bbox, args.repeats)
     valid_bbox = sum(int(m.sum()) for m in masks)
     del masks
 
@@ -144,7 +119,7 @@ def main(argv: List[str] = None) -> int:
     def raster_whole():
         return sum(int(rasterize(reg, whole_lo, 1.0, whole_shape).sum()) for reg in regions)
 
-    whole_s, valid_whole = timed(raster_whole, max(1, args.repeats // 2))
+    whole_s, valid_whole = median_time(raster_whole, max(1, args.repeats // 2))
 
     # Algorithm 3 as the planner runs it: LoS per node (LosIndex), 5 m. Warm the LoS index
     # (and its compiled kernel) first.
@@ -154,8 +129,8 @@ def main(argv: List[str] = None) -> int:
     los_s = time.perf_counter() - t0
     alg3_s, alg3 = [], []
     for u in users:
-        s, area = timed(lambda: service_area_grid(u, link, args.altitude, 5.0, los,
-                                                  method='paper'), 1)
+        s, area = median_time(lambda: service_area_grid(u, link, args.altitude, 5.0, los,
+                                                        method='paper'), 1)
         alg3_s.append(s)
         alg3.append(area)
     differ = 0
@@ -166,8 +141,8 @@ def main(argv: List[str] = None) -> int:
             differ += int((mask != area.mask).sum())
             nodes5 += area.mask.size
     # One user's Algorithm 3 grid at 1 m, for the per-node cost at the finer spacing.
-    alg3_1m_s, area1 = timed(lambda: service_area_grid(users[0], link, args.altitude, 1.0, los,
-                                                       method='paper'), 1)
+    alg3_1m_s, area1 = median_time(lambda: service_area_grid(users[0], link, args.altitude, 1.0,
+                                                             los, method='paper'), 1)
     mask1 = rasterize(regions[0], area1.grid_min_xy_m, 1.0, area1.mask.shape)
     differ1 = int((mask1 != area1.mask).sum())
 

@@ -15,9 +15,15 @@ buildings:
   mesh_origin_lat_deg: null  # latitude of a mesh file's (0, 0, 0) [deg]; null: the map origin
   mesh_origin_lon_deg: null  # longitude of a mesh file's (0, 0, 0) [deg]; null: the map origin
 uav:
-  altitude_m: null  # flight altitude in the map frame [m]; null: tallest obstacle + altitude_margin_m
-  altitude_margin_m: 10.0  # margin over the tallest obstacle [m]
+  altitude_m: null  # service altitude in the map frame [m], within [min_altitude_m, max_altitude_m]; null: chosen by altitude_rule
+  altitude_rule: ceiling  # altitude when altitude_m is null: "ceiling" (max_altitude_m, among the buildings) or "above_roofs" (tallest obstacle + altitude_margin_m, the paper's rule; an error if above the ceiling)
+  altitude_margin_m: 10.0  # margin over the tallest obstacle of the "above_roofs" rule [m]
+  max_altitude_m: 120.0  # ceiling: highest flight altitude in the map frame [m] (120 m in the EU, 400 ft in the US)
+  min_altitude_m: 10.0  # floor: lowest flight altitude in the map frame [m] (take-off and landing at the station excepted)
+  clearance_m: 5.0  # least distance from every obstacle, horizontally and vertically [m]
+  transit_levels: 3  # flight levels for transit, from the service altitude up to the ceiling, evenly spaced [-]
   speed_mps: 5.0  # constant flight speed [m/s]
+  climb_mps: null  # vertical speed of climbs and descents [m/s]; null: speed_mps
   t_max_s: 2100.0  # flight time of a full battery, E_max / P_UAV [s]
 station:
   lat_deg: null  # station latitude [deg]

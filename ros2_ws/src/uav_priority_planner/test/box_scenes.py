@@ -44,9 +44,15 @@ def scene(seed=3, n_boxes=60, n_users=8):
 
 
 def config(**planner):
-    """Return the test configuration: Algorithm 6 by default, 40 iterations, a 10 m grid."""
+    """
+    Return the test configuration: Algorithm 6 by default, 40 iterations, a 10 m grid.
+
+    The scenes fly the paper's rule, 10 m above the tallest box (70 m, under the ceiling):
+    these tests are about the optimizers, over a plane that no obstacle comes near.
+    """
     planner.setdefault('method', 'alg6')
     return load_config(None, {'planner.iterations': 40, 'service_area.grid_spacing_m': 10.0,
+                              'uav.altitude_rule': 'above_roofs',
                               **{f'planner.{k}': v for k, v in planner.items()}})
 
 

@@ -4,7 +4,8 @@ Hand-made plans of the mission, mission-file and message-conversion tests.
 :func:`tiny_plan` is the five-waypoint plan whose MAVLink items the mission tests compute by
 hand; :func:`make_plan` builds a plan around other waypoints, :func:`dwell_plan` the tiny plan
 with service dwell times; :func:`dwell_tour_plan` is the plan ``build_plan`` makes of a
-hand-made tour with stops, en-route users and dwell times (its times worked out below).
+hand-made tour with stops, en-route users and dwell times (its times worked out below);
+:func:`clear_map` writes the map they fly over.
 A helper of the tests (not a test file): import it by name, the package tests' conftest.py
 puts this folder on sys.path.
 """
@@ -17,6 +18,8 @@ import types
 import numpy as np
 from uav_priority_planner.core.config import LinkConfig, load_config
 from uav_priority_planner.core.frames import GeodeticOrigin
+from uav_priority_planner.core.maps.cuboid_json import write_cuboid_json
+from uav_priority_planner.core.obstacles import CuboidSet, ObstacleMap
 from uav_priority_planner.core.optimize.problem import Problem, Vehicle
 from uav_priority_planner.core.optimize.tour import Tour
 from uav_priority_planner.core.plan import Plan, PlannedUser, Waypoint
@@ -43,6 +46,20 @@ def tiny_plan(**kwargs) -> Plan:
                       Waypoint(100.0, 0.0, 52.5, 13.0, ('u1',)),
                       Waypoint(100.0, 200.0, 62.5, 30.0),
                       Waypoint(0.0, 0.0, 2.5, 60.0)], **kwargs)
+
+
+def clear_map(folder, origin: GeodeticOrigin = ORIGIN) -> str:
+    """
+    Write the map these plans fly over: two 1 m kerbs at (-150, -150) and (250, 250) m.
+
+    A cuboid JSON file in ``origin``'s frame, for the commands that check a plan over
+    its map before it leaves (``export``, ``upload``): every plan here keeps far more than
+    the clearance from both, and lies within the map's extent.
+    """
+    cub = CuboidSet(np.array([(-150.0, -150.0), (250.0, 250.0)]), np.full(2, 2.0),
+                    np.full(2, 2.0), np.zeros(2), np.zeros(2), np.ones(2), ('kerb/0', 'kerb/1'))
+    return str(write_cuboid_json(ObstacleMap(origin, cub, 'kerbs'),
+                                 f'{folder}/kerbs.cuboids.json'))
 
 
 def f32(value: float) -> float:
@@ -87,7 +104,9 @@ def dwell_tour_plan() -> Plan:
                 service={0: (15.0, P1, False), 1: (10.0, (50.0, 0.0, 50.0), True),
                          2: (17.4, P1, False), 3: (30.4, P2, False), 4: (30.4, P2, False),
                          5: (15.0, P1, True)},
-                objective=1.0, mission_time_s=BACK_S + 5.0)
+                objective=1.0, mission_time_s=BACK_S + 5.0,
+                vertex_t_s=np.array([5.0, 15.0, 17.4, 30.4, 30.4, BACK_S]),
+                stop_vertices=(1, 2, 3, 4))
     config = load_config(None, {'uav.speed_mps': 10.0})
     problem = Problem(servable, Vehicle((0.0, 0.0, 0.0), 50.0, 10.0, config.uav.t_max_s),
                       config.planner.iw, None)

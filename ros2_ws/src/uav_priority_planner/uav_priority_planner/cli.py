@@ -76,12 +76,20 @@ def _cmd_plan(ns) -> int:
     result = plan_mission(obstacle_map, users, config)
     if result.plan is None:
         print(f'uav-planner plan: {result.status}: {result.message}', file=sys.stderr)
-        return 1
+        return 2 if result.status == 'unsafe' else 1
     result.plan.write_json(ns.out)
     if ns.figure:
         from .view.png import plot_plan
         plot_plan(result.plan, obstacle_map, result.areas, ns.figure)
     print(plan_summary(result.plan))
+    stats = result.plan.stats
+    closest = stats['closest_clearance_m']
+    print(f'flight levels {", ".join(f"{h:g}" for h in stats["levels_m"])} m, '
+          f'{stats["transit_corners"]} transit corners, closest leg '
+          + (f'{closest:.2f} m from obstacle {stats["closest_obstacle"]}' if closest is not None
+             else 'clear of every obstacle by > 100 m')
+          + f' (clearance {config.uav.clearance_m:g} m, ceiling '
+          f'{config.uav.max_altitude_m:g} m)')
     print(f'wrote {ns.out} in {time.monotonic() - t0:.1f} s')
     return 0 if result.plan.feasible else 3
 
@@ -212,9 +220,26 @@ def _read_plan(path: str):
         raise InvalidInputError(f'plan file {path}: {err}') from err
 
 
+def _read_safe_plan(ns):
+    """
+    Return the plan file of ``ns`` once it passes the clearance check over its map.
+
+    A plan file can be edited by hand: before a plan leaves as a mission or an upload, it
+    is checked again over the map (``--map``, in the plan's own frame) with the config's
+    clearance and airspace (:func:`core.safety.require_safe`; UnsafePlanError: exit 2).
+    """
+    from .core.safety import require_safe, SafetyLimits
+    plan = _read_plan(ns.plan)
+    config = load_config(ns.config)
+    ns.origin = ns.origin or plan.origin
+    report = require_safe(plan, _load_map(ns, config), SafetyLimits.of(config.uav))
+    print(report.summary(), file=sys.stderr)
+    return plan
+
+
 def _cmd_export(ns) -> int:
     from .core.mission_files import export_mission
-    plan = _read_plan(ns.plan)
+    plan = _read_safe_plan(ns)
     text = export_mission(plan, ns.format, ns.profile, frame=ns.frame, end=ns.end,
                           acceptance_radius_m=ns.acceptance_radius_m)
     with open(ns.out, 'w', encoding='utf-8') as out:
@@ -227,7 +252,7 @@ def _cmd_export(ns) -> int:
 def _cmd_upload(ns) -> int:
     from .core.mission import mission_items_from_plan
     from .mavlink.upload import upload_mission, UploadConfig
-    plan = _read_plan(ns.plan)
+    plan = _read_safe_plan(ns)
     items = mission_items_from_plan(plan, ns.acceptance_radius_m, profile=ns.profile)
     # ArduPilot replaces item 0 (home) with its own home position: not compared.
     params = UploadConfig(ignore_home=ns.profile == 'ardupilot',
@@ -301,6 +326,7 @@ def _parser() -> argparse.ArgumentParser:
                    help='YAML config to write (origin, station, seed)')
     e = sub.add_parser('export', help='write the mission of a plan as a QGroundControl .plan '
                        'or QGC WPL 110 file')
+    _add_map_args(e)
     e.add_argument('--plan', required=True, help='plan JSON to read')
     e.add_argument('--format', required=True, choices=('plan', 'wpl'),
                    help='plan: QGroundControl .plan JSON; wpl: QGC WPL 110 text')
@@ -315,6 +341,7 @@ def _parser() -> argparse.ArgumentParser:
     e.add_argument('--out', required=True, help='mission file to write')
     u = sub.add_parser('upload', help="upload a plan's mission over MAVLink and verify it by "
                        'downloading it back (exit 0 only when the vehicle holds it)')
+    _add_map_args(u)
     u.add_argument('--plan', required=True, help='plan JSON to read')
     u.add_argument('--url', required=True,
                    help='vehicle connection, e.g. udpout:127.0.0.1:14550 (pymavlink URL)')

@@ -15,7 +15,7 @@ import pathlib
 from hypothesis import given, settings, strategies as st
 import pymap3d
 import pytest
-from sample_plans import dwell_plan, dwell_tour_plan, f32, make_plan, tiny_plan
+from sample_plans import clear_map, dwell_plan, dwell_tour_plan, f32, make_plan, tiny_plan
 from uav_priority_planner import cli
 from uav_priority_planner.core import mission_files
 from uav_priority_planner.core.errors import InvalidInputError
@@ -295,7 +295,7 @@ def test_cli_export_carries_the_hold(tmp_path):
     dwell_tour_plan().write_json(plan_path)
     out = tmp_path / 'mission.waypoints'
     assert cli.main(['export', '--plan', str(plan_path), '--format', 'wpl', '--profile',
-                     'ardupilot', '--out', str(out)]) == 0
+                     'ardupilot', '--out', str(out), '--map', clear_map(tmp_path)]) == 0
     got = read_mission_file(out, 'ardupilot')
     assert [i.param1 for i in got.items if i.command == 16 and i.frame == 6] == [
         0.0, 0.0, 3.0, 3.0, 2.0, 0.0]
@@ -588,7 +588,8 @@ def test_cli_export(tmp_path, capsys, fmt, profile, frame, end):
     plan.write_json(plan_path)
     out = tmp_path / f'mission.{fmt}'
     argv = ['export', '--plan', str(plan_path), '--format', fmt, '--profile', profile,
-            '--frame', frame, '--end', end, '--acceptance-radius-m', '4', '--out', str(out)]
+            '--frame', frame, '--end', end, '--acceptance-radius-m', '4', '--out', str(out),
+            '--map', clear_map(tmp_path)]
     assert cli.main(argv) == 0
     assert f'wrote the {profile} mission' in capsys.readouterr().out
     got = read_mission_file(out, profile)
@@ -613,9 +614,18 @@ def test_cli_export_errors(tmp_path, capsys):
     wps[2] = Waypoint(100.0, 0.0, 1.0, 13.0)
     plan_path = tmp_path / 'below.json'
     make_plan(wps).write_json(plan_path)
+    # The clearance check refuses it before the mission is built (below the 10 m floor).
     assert cli.main(['export', '--plan', str(plan_path), '--format', 'wpl', '--profile',
-                     'ardupilot', '--out', str(out)]) == 2
-    assert 'waypoint 2: altitude relative to the station' in capsys.readouterr().err
+                     'ardupilot', '--out', str(out), '--map', clear_map(tmp_path)]) == 2
+    assert 'waypoint 2 (100.0, 0.0, 1.0) is at 1.00 m, below the floor 10 m' in \
+        capsys.readouterr().err
+    assert not out.exists()
+    # Without --map the embedded Helsinki map is used, and this plan is not over Helsinki.
+    tiny_path = tmp_path / 'tiny.json'
+    tiny_plan().write_json(tiny_path)
+    assert cli.main(['export', '--plan', str(tiny_path), '--format', 'wpl', '--profile',
+                     'px4', '--out', str(out)]) == 2
+    assert 'outside the map' in capsys.readouterr().err
     assert not out.exists()
     with pytest.raises(SystemExit):
         cli.main(['export', '--plan', str(plan_path), '--format', 'kml', '--profile', 'px4',

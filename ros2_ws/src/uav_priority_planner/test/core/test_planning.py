@@ -23,6 +23,16 @@ def test_alg6_plan_passes_the_independent_checker():
     assert plan.waypoints[1].z_m == plan.altitude_m        # climbs vertically first
 
 
+def test_the_default_altitude_is_the_ceiling():
+    obstacle_map, users = scene()
+    cfg = config()
+    cfg = dataclasses.replace(cfg, uav=dataclasses.replace(cfg.uav, altitude_rule='ceiling'))
+    plan = plan_mission(obstacle_map, users, cfg).plan
+    check_plan(plan, obstacle_map.cuboids, users)
+    assert plan.altitude_m == cfg.uav.max_altitude_m == 120.0
+    assert plan.stats['levels_m'] == [120.0] and plan.stats['transit_corners'] == 0
+
+
 def test_alg6_serves_some_low_priority_users_en_route_and_is_deterministic():
     obstacle_map, users = scene(seed=5, n_users=10)
     a = plan_mission(obstacle_map, users, config(seed=4, iterations=60)).plan

@@ -13,6 +13,7 @@ import threading
 import time
 
 import pytest
+from sample_plans import clear_map
 from uav_priority_planner.cli import main as cli_main
 from uav_priority_planner.core.config import LinkConfig
 from uav_priority_planner.core.errors import InvalidInputError
@@ -545,16 +546,17 @@ def test_cli_upload_each_profile(tmp_path, vehicle, capsys):
     plan = sample_plan(airborne=4)
     plan_path = tmp_path / 'plan.json'
     plan.write_json(plan_path)
+    kerbs = clear_map(tmp_path, plan.origin)
     for profile in ('px4', 'ardupilot'):
         code = cli_main(['upload', '--plan', str(plan_path), '--url', vehicle.url,
-                         '--profile', profile, '--timeout-s', '20'])
+                         '--profile', profile, '--timeout-s', '20', '--map', kerbs])
         out = capsys.readouterr().out
         assert code == 0, out
         assert 'verified by download' in out
         assert vehicle.holds(mission_items_from_plan(plan, 2.0, profile=profile))
     absent = f'udpout:127.0.0.1:{free_udp_port()}'
     code = cli_main(['upload', '--plan', str(plan_path), '--url', absent, '--profile', 'px4',
-                     '--timeout-s', '2'])
+                     '--timeout-s', '2', '--map', kerbs])
     assert code == 1
     assert 'uav-planner upload: failed (no_vehicle): no heartbeat' in capsys.readouterr().err
     code = cli_main(['upload', '--plan', str(tmp_path / 'missing.json'), '--url', absent,

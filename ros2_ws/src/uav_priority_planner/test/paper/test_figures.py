@@ -109,7 +109,7 @@ def test_regions_deterministic(small_map, tmp_path):
 
 
 def test_regions_data_match_service_region(small_map):
-    config = load_config(None)
+    config = scenes.paper_config()
     obstacle_map = scenes.load_figure_map(small_map, config)
     users, regions, altitude = figures.regions_data(obstacle_map, config, 3, 0)
     assert altitude == pytest.approx(obstacle_map.tallest_m() + 10.0)

@@ -3,6 +3,8 @@
 import dataclasses
 import re
 
+from city_data import ABU_DHABI_MISSING, abu_dhabi_path
+import pytest
 from uav_priority_planner.paper import reproduce
 
 
@@ -25,6 +27,22 @@ def test_reproduce_quick(tmp_path):
         assert f'(figures/reproduction_{stem}.png)' in text
     assert 'Where we differ and why' in text
     assert 'seeds 2000, 2001' in text
+    (ours,) = [line for line in summary.splitlines() if line.startswith('| 4 |')]
+    assert '## 4. Beyond the paper' in text
+    assert ours.strip('|').split('|')[4].strip() in ('shown', 'not shown', 'not run')
+
+
+def test_reproduce_ceiling_row_on_abu_dhabi(tmp_path):
+    path = abu_dhabi_path()
+    if path is None:
+        pytest.skip(ABU_DHABI_MISSING)
+    rows = reproduce.measure_ceiling(path, reproduce.QUICK)
+    above, under = rows['tallest + 10 m'], rows['among the buildings under 120 m']
+    # 381 m tower + 10 m: above the 120 m airspace, so not legal there; under it: legal.
+    assert above['altitude_m'] == 391.0 and not above['legal']
+    assert 'above the ceiling 120 m' in above['why']
+    assert under['altitude_m'] == 120.0 and under['legal']
+    assert under['served'] == under['n'] == reproduce.QUICK.ceiling_users
 
 
 def test_reproduce_report_numbers_come_from_the_runs(tmp_path):

@@ -20,6 +20,9 @@ METHODS = ('default', 'alg6', 'alg5', 'ga', 'exact')
 #: How Algorithms 5 and 6 order a set of fixed points.
 ORDER_SOLVERS = ('dp', 'milp_flow', 'milp_bigm')
 
+#: How the service altitude is chosen when uav.altitude_m is null.
+ALTITUDE_RULES = ('ceiling', 'above_roofs')
+
 
 @dataclass(frozen=True)
 class BuildingsConfig:
@@ -74,18 +77,55 @@ class OriginConfig:
 
 @dataclass(frozen=True)
 class UavConfig:
-    """The vehicle."""
+    """
+    The vehicle and the airspace it may use.
+
+    Every airborne point of a plan is within [min_altitude_m, max_altitude_m] and keeps
+    clearance_m from every obstacle, horizontally and vertically (:mod:`core.safety`).
+    """
 
     altitude_m: Optional[float] = param(
-        None, 'flight altitude in the map frame [m]; null: tallest obstacle + altitude_margin_m',
-        0.0, 5000.0, True)
-    altitude_margin_m: float = param(10.0, 'margin over the tallest obstacle [m]', 0.0, 1000.0)
+        None, 'service altitude in the map frame [m], within [min_altitude_m, '
+        'max_altitude_m]; null: chosen by altitude_rule', 0.0, 5000.0, True)
+    altitude_rule: str = param(
+        'ceiling', 'altitude when altitude_m is null: "ceiling" (max_altitude_m, among the '
+        'buildings) or "above_roofs" (tallest obstacle + altitude_margin_m, the paper\'s rule; '
+        'an error if above the ceiling)', choices=ALTITUDE_RULES)
+    altitude_margin_m: float = param(10.0, 'margin over the tallest obstacle of the '
+                                     '"above_roofs" rule [m]', 0.0, 1000.0)
+    max_altitude_m: float = param(120.0, 'ceiling: highest flight altitude in the map frame '
+                                  '[m] (120 m in the EU, 400 ft in the US)', 0.0, 5000.0, True)
+    min_altitude_m: float = param(10.0, 'floor: lowest flight altitude in the map frame [m] '
+                                  '(take-off and landing at the station excepted)', 0.0, 5000.0)
+    clearance_m: float = param(5.0, 'least distance from every obstacle, horizontally and '
+                               'vertically [m]', 0.0, 1000.0)
+    transit_levels: int = param(3, 'flight levels for transit, from the service altitude up '
+                                'to the ceiling, evenly spaced [-]', 1, 20)
     speed_mps: float = param(5.0, 'constant flight speed [m/s]', 0.0, 100.0, True)
+    climb_mps: Optional[float] = param(None, 'vertical speed of climbs and descents [m/s]; '
+                                       'null: speed_mps', 0.0, 100.0, True)
     t_max_s: float = param(2100.0, 'flight time of a full battery, E_max / P_UAV [s]', 0.0, None,
                            True)
 
     def __post_init__(self) -> None:
         check_fields(self)
+        if self.min_altitude_m >= self.max_altitude_m:
+            raise ConfigError(f'uav: min_altitude_m ({self.min_altitude_m:g} m) must be below '
+                              f'max_altitude_m ({self.max_altitude_m:g} m)')
+        if self.altitude_m is not None and not (
+                self.min_altitude_m <= self.altitude_m <= self.max_altitude_m):
+            where = 'above the ceiling' if self.altitude_m > self.max_altitude_m else \
+                'below the floor'
+            raise ConfigError(f'uav.altitude_m {self.altitude_m:g} m is {where}: the flight '
+                              f'altitude must be within uav.min_altitude_m '
+                              f'{self.min_altitude_m:g} m .. uav.max_altitude_m '
+                              f'{self.max_altitude_m:g} m (raise the ceiling explicitly where '
+                              'the law allows it)')
+
+    @property
+    def vertical_mps(self) -> float:
+        """Return the climb and descent speed [m/s] (climb_mps, else speed_mps)."""
+        return self.speed_mps if self.climb_mps is None else self.climb_mps
 
 
 @dataclass(frozen=True)

@@ -151,3 +151,16 @@ STATION_MATCH_M = 1e-3
 #: Float noise forgiven when an ArduPilot hold is rounded up to whole seconds [s]: a dwell of
 #: 3 s that arithmetic made 3.0000000001 s holds 3 s, not 4.
 HOLD_ROUNDING_EPS_S = 1e-6
+
+# -- Safety and transit ---------------------------------------------------------------------
+
+#: The clearance check (safety.py) forgives this much [m]: a leg whose clearance from an
+#: obstacle is ``clearance_m`` less float noise is clear, one short of it by more is not.
+SAFETY_TOLERANCE_M = 1e-6
+#: The transit graph grows footprints by the clearance plus this much [m], and the service
+#: points keep as far: paths along a grown edge keep the clearance with room over float
+#: noise and over the check's tolerance.
+TRANSIT_MARGIN_M = 0.01
+#: The clearance check reports the closest obstacle of a plan when it is within this
+#: distance of a leg [m]; farther ones are "more than" this.
+CLEARANCE_REPORT_M = 100.0

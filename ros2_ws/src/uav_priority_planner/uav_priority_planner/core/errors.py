@@ -15,3 +15,7 @@ class MapLoadError(PlannerError):
 
 class ConfigError(InvalidInputError):
     """A configuration file or value is invalid; the message names the key."""
+
+
+class UnsafePlanError(PlannerError):
+    """A plan fails the clearance check (core.safety); the message names the leg and obstacle."""

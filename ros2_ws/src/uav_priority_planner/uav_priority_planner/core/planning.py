@@ -16,14 +16,18 @@ import shapely
 
 from .config import Config
 from .constants import EVENT_MERGE_M, EVENT_MERGE_S
+from .errors import InvalidInputError
 from .frames import geodetic_to_enu
 from .geometry.los import LosIndex
 from .obstacles import ObstacleMap
 from .optimize.anytime import Progress, ProgressCallback, StopRequest
 from .optimize.problem import Problem, Vehicle
 from .optimize.solve import solve
+from .optimize.travel import travel_model, TravelModel
 from .plan import Plan, PlannedUser, Waypoint
+from .safety import check_path, check_plan, SafetyLimits
 from .service_area import service_area_grid
+from .transit import flight_levels, keep_out
 from .users import GroundUser
 
 
@@ -44,10 +48,32 @@ class PlanResult:
 
 
 def resolve_altitude(config: Config, obstacle_map: ObstacleMap) -> float:
-    """Return the flight altitude [m]: the configured one, else tallest obstacle + margin."""
-    if config.uav.altitude_m is not None:
-        return float(config.uav.altitude_m)
-    return obstacle_map.tallest_m() + config.uav.altitude_margin_m
+    """
+    Return the service altitude [m]: the configured one, else by ``uav.altitude_rule``.
+
+    'ceiling': ``uav.max_altitude_m``, among the buildings; 'above_roofs': the tallest
+    obstacle + ``uav.altitude_margin_m`` (the paper's rule), which must be under the ceiling.
+
+    Raises
+    ------
+    InvalidInputError
+        If the rule 'above_roofs' gives an altitude above the ceiling.
+
+    """
+    uav = config.uav
+    if uav.altitude_m is not None:
+        return float(uav.altitude_m)
+    if uav.altitude_rule == 'ceiling':
+        return float(uav.max_altitude_m)
+    altitude = obstacle_map.tallest_m() + uav.altitude_margin_m
+    if altitude > uav.max_altitude_m:
+        raise InvalidInputError(
+            f'uav.altitude_rule above_roofs: the tallest obstacle '
+            f'({obstacle_map.tallest_m():.1f} m) + altitude_margin_m '
+            f'({uav.altitude_margin_m:g} m) = {altitude:.1f} m is above the ceiling '
+            f'uav.max_altitude_m {uav.max_altitude_m:g} m; use altitude_rule ceiling to fly '
+            'among the buildings, or raise the ceiling where the law allows it')
+    return max(altitude, uav.min_altitude_m)
 
 
 def resolve_station(config: Config, obstacle_map: ObstacleMap) -> np.ndarray:
@@ -95,7 +121,16 @@ def vehicle_of(config: Config, obstacle_map: ObstacleMap) -> Vehicle:
     """
     uav = config.uav
     return Vehicle(tuple(resolve_station(config, obstacle_map)),
-                   resolve_altitude(config, obstacle_map), uav.speed_mps, uav.t_max_s)
+                   resolve_altitude(config, obstacle_map), uav.speed_mps, uav.t_max_s,
+                   uav.vertical_mps)
+
+
+def travel_of(config: Config, obstacle_map: ObstacleMap, vehicle: Vehicle) -> TravelModel:
+    """Return the travel model: straight legs, or transit among the buildings at the levels."""
+    uav = config.uav
+    levels = flight_levels(vehicle.altitude_m, uav.max_altitude_m, uav.transit_levels)
+    return travel_model(obstacle_map.cuboids, levels, uav.speed_mps, uav.vertical_mps,
+                        uav.clearance_m)
 
 
 def plan_mission(obstacle_map: ObstacleMap, users: Sequence[GroundUser], config: Config,
@@ -129,23 +164,35 @@ def plan_mission(obstacle_map: ObstacleMap, users: Sequence[GroundUser], config:
     PlanResult
         ``status``: 'completed', 'time_limit', 'optimal' (method exact), 'infeasible',
         'energy_limited', 'cancelled', 'no_users', 'no_service_area', 'too_large' (exact
-        with too many users) or 'no_solution'; ``plan`` is set whenever a tour was found.
+        with too many users), 'no_solution' or 'unsafe' (the plan failed the independent
+        clearance check, :mod:`core.safety`: the message names the leg and the obstacle, and
+        no plan is returned); ``plan`` is set whenever a safe tour was found.
 
     Raises
     ------
     InvalidInputError
-        If the station is not below the flight altitude.
+        If the station is not below the flight altitude, or its climb passes within the
+        clearance of a building.
 
     """
     t0 = time.monotonic()
     if not users:
         return PlanResult('no_users', False, 'no users to serve', None)
     vehicle = vehicle_of(config, obstacle_map)
+    uav = config.uav
+    climb = check_path([vehicle.station_m, vehicle.above_m], obstacle_map.cuboids,
+                       SafetyLimits.of(uav))
+    if not climb.safe:
+        raise InvalidInputError(f'the climb from the station to {vehicle.altitude_m:g} m is '
+                                f'unsafe: {climb.violations[0].message}; move the station')
+    travel = travel_of(config, obstacle_map, vehicle)
     los = LosIndex(obstacle_map.cuboids)
+    no_go = keep_out(obstacle_map.cuboids, vehicle.altitude_m, uav.clearance_m)
     areas = []
     for i, user in enumerate(users):
         areas.append(service_area_grid(user, config.link, vehicle.altitude_m,
-                                       config.service_area.grid_spacing_m, los))
+                                       config.service_area.grid_spacing_m, los,
+                                       keep_out=no_go))
         if progress is not None:
             progress(Progress('service_areas', i + 1, len(users), math.nan,
                               time.monotonic() - t0, 0))
@@ -166,7 +213,7 @@ def plan_mission(obstacle_map: ObstacleMap, users: Sequence[GroundUser], config:
     first = None
     while True:
         problem = Problem(servable, vehicle, config.planner.iw, los,
-                          _warm_points(warm_start, servable))
+                          _warm_points(warm_start, servable), travel)
         settings = dataclasses.replace(config.planner,
                                        time_limit_s=max(deadline - time.monotonic(),
                                                         MIN_ATTEMPT_S))
@@ -190,6 +237,11 @@ def plan_mission(obstacle_map: ObstacleMap, users: Sequence[GroundUser], config:
         return PlanResult(status, False, result.message, None, tuple(areas))
     plan = build_plan(obstacle_map, areas, problem, result, config,
                       frozenset(id(a) for a in dropped))
+    # The independent check decides: no plan that breaks the clearance or the airspace leaves.
+    safety = check_plan(plan, obstacle_map.cuboids, SafetyLimits.of(uav))
+    if not safety.safe:
+        return PlanResult('unsafe', False, 'plan refused: ' + safety.summary(), None,
+                          tuple(areas))
     unserved = [u for u in plan.users if not u.served]
     status = result.status if plan.feasible else ('energy_limited' if dropped and fits
                                                   else 'infeasible')
@@ -200,7 +252,7 @@ def plan_mission(obstacle_map: ObstacleMap, users: Sequence[GroundUser], config:
     if unserved:
         message += f'; {len(unserved)} user(s) not served: ' + ', '.join(
             f'{u.user_id} ({u.reason})' for u in unserved)
-    plan = _with_stats(plan, result, time.monotonic() - t0)
+    plan = _with_stats(plan, result, time.monotonic() - t0, travel, safety)
     return PlanResult(status, True, message, plan, tuple(areas))
 
 
@@ -212,10 +264,15 @@ def _warm_points(plan: Optional[Plan], servable) -> tuple:
     return tuple(known.get(a.user.user_id) for a in servable)
 
 
-def _with_stats(plan: Plan, result, total_s: float) -> Plan:
+def _with_stats(plan: Plan, result, total_s: float, travel, safety) -> Plan:
     stats = {'iterations': result.iterations, 'optimizer_s': result.elapsed_s,
              'time_to_best_s': result.time_to_best_s, 'total_s': total_s,
-             'optimizer_status': result.status}
+             'optimizer_status': result.status,
+             'levels_m': list(getattr(travel, 'levels_m', (plan.altitude_m,))),
+             'transit_corners': sum(1 for w in plan.waypoints[2:-2] if not w.serves),
+             'closest_clearance_m': (None if math.isinf(safety.closest_m)
+                                     else safety.closest_m),
+             'closest_obstacle': safety.closest_obstacle}
     return dataclasses.replace(plan, stats=stats)
 
 
@@ -249,26 +306,30 @@ def build_plan(obstacle_map: ObstacleMap, areas, problem: Problem, result, confi
     speed = vehicle.speed_mps
     servable = problem.areas
     index_of = {id(a): i for i, a in enumerate(servable)}
-    # Every service event as a waypoint: stops, and en-route points (on a leg, so they do
-    # not change the path), merged by time and position. A waypoint's dwell is the sum of
-    # the dwell times of the users whose service starts there at a stop (en-route users
-    # have none); a user whose service starts after another's dwell at the same point
-    # starts later, so it gets a waypoint of its own there.
-    events = sorted(((t, xyz, servable[k].user.user_id,
-                      0.0 if en_route else servable[k].user.dwell_s)
-                     for k, (t, xyz, en_route) in tour.service.items()),
-                    key=lambda e: (e[0], e[2]))
+    # Every service event as a waypoint: stops, and en-route points (on a segment, so they do
+    # not change the path), and every other vertex of the path (transit corners and climbs,
+    # serving no one), merged by time and position. A waypoint's dwell is the sum of the
+    # dwell times of the users whose service starts there at a stop (en-route users have
+    # none); a user whose service starts after another's dwell at the same point starts
+    # later, so it gets a waypoint of its own there.
+    events = [(t, xyz, servable[k].user.user_id, 0.0 if en_route else servable[k].user.dwell_s)
+              for k, (t, xyz, en_route) in tour.service.items()]
+    stop_vertices = set(tour.stop_vertices)
+    events += [(float(tour.vertex_t_s[i]), tuple(map(float, tour.path_m[i])), None, 0.0)
+               for i in range(1, len(tour.path_m) - 1) if i not in stop_vertices]
+    events.sort(key=lambda e: (e[0], e[2] is not None, e[2] or ''))
     waypoints = [Waypoint(*map(float, station), 0.0, ()),
                  Waypoint(float(station[0]), float(station[1]), float(altitude),
                           float(climb_s), ())]
     for t, xyz, uid, dwell in events:
         last = waypoints[-1]
+        serves = () if uid is None else (uid,)
         if (abs(last.t_s - t) <= EVENT_MERGE_S
                 and np.allclose(last.position(), xyz, atol=EVENT_MERGE_M)):
-            waypoints[-1] = dataclasses.replace(last, serves=last.serves + (uid,),
+            waypoints[-1] = dataclasses.replace(last, serves=last.serves + serves,
                                                 dwell_s=last.dwell_s + dwell)
         else:
-            waypoints.append(Waypoint(*map(float, xyz), float(t), (uid,), dwell))
+            waypoints.append(Waypoint(*map(float, xyz), float(t), serves, dwell))
     back = tour.mission_time_s - climb_s
     waypoints.append(Waypoint(float(station[0]), float(station[1]), float(altitude),
                               float(back), ()))

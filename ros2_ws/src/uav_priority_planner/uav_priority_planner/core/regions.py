@@ -218,7 +218,7 @@ def _shadows(user: GroundUser, altitude_m: float, r: float, cuboids: CuboidSet,
                                 uxy[1] + r + pad)
 
 
-def _polygonal(geom: shapely.Geometry) -> shapely.Geometry:
+def polygonal(geom: shapely.Geometry) -> shapely.Geometry:
     """Return the polygonal part of an overlay result (Polygon, MultiPolygon or empty)."""
     if geom.is_empty:
         return shapely.Polygon()
@@ -291,7 +291,7 @@ def service_region(user: GroundUser, d_max_m: float, altitude_m: float, cuboids:
     r = math.sqrt(d_max ** 2 - height ** 2)
     disk = disk_polygon((user.x_m, user.y_m), r)
     shadows = _shadows(user, z_u, r, cuboids, index)
-    polygon = disk if shadows.size == 0 else _polygonal(_disk_minus(disk, shadows))
+    polygon = disk if shadows.size == 0 else polygonal(_disk_minus(disk, shadows))
     reason = None if not polygon.is_empty else 'every point of the service disk is shadowed'
     return ServiceRegion(user.user_id, z_u, d_max, r, polygon, reason)
 

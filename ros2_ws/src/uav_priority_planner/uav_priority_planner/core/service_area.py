@@ -6,22 +6,28 @@ X-U has line of sight. Algorithm 3 evaluates this on a grid at altitude z_u over
 that bounds the user's service disk, giving the matrix S_u,i of valid points.
 """
 
+import dataclasses
 from dataclasses import dataclass
 import math
 from typing import Optional
 
 import numpy as np
+import shapely
 
 from .config import LinkConfig
 from .constants import BOUNDARY_CHECK_M
 from .geometry.los import LosIndex
 from .link import d_max_m
-from .regions import rasterize, service_region, ServiceRegion
+from .regions import polygonal, rasterize, service_region, ServiceRegion
 from .users import GroundUser
 from .validate import choice, real
 
 #: How a grid is evaluated: the exact region rasterized, or Algorithm 2 at every node.
 GRID_METHODS = ('region', 'paper')
+
+#: Why an area is empty when every point with line of sight is too close to a building.
+_CROWDED = ('every point with line of sight at the flight altitude is within the clearance '
+            'of a building')
 
 
 def valid_service_points(uav_xyz_m, user: GroundUser, d_max: float, los: LosIndex) -> np.ndarray:
@@ -110,7 +116,8 @@ def horizontal_radius_m(d_max: float, height_above_user_m: float) -> float:
 
 
 def service_area_grid(user: GroundUser, link: LinkConfig, altitude_m: float, spacing_m: float,
-                      los: LosIndex, method: str = 'region') -> ServiceArea:
+                      los: LosIndex, method: str = 'region',
+                      keep_out: Optional[shapely.Geometry] = None) -> ServiceArea:
     """
     Evaluate a user's service area on a grid at ``altitude_m`` (the paper's Algorithm 3).
 
@@ -135,6 +142,9 @@ def service_area_grid(user: GroundUser, link: LinkConfig, altitude_m: float, spa
         Line-of-sight index of the map.
     method
         'region' or 'paper'.
+    keep_out
+        Where the UAV may not be at this altitude (the footprints grown by the clearance:
+        :func:`core.transit.keep_out`), or None: taken out of the region and the grid.
 
     Returns
     -------
@@ -148,8 +158,15 @@ def service_area_grid(user: GroundUser, link: LinkConfig, altitude_m: float, spa
     center = np.array([user.x_m, user.y_m])
     empty_mask = np.zeros((0, 0), dtype=bool)
     region = None
+    if keep_out is not None and keep_out.is_empty:
+        keep_out = None
     if method == 'region':
         region = service_region(user, d_max, altitude_m, los.cuboids)
+        if keep_out is not None and not region.empty:
+            region = dataclasses.replace(region, polygon=polygonal(
+                region.polygon.difference(keep_out)))
+            if region.empty:
+                region = dataclasses.replace(region, reason=_CROWDED)
         if region.empty:
             return ServiceArea(user, d_max, altitude_m, center, spacing_m, empty_mask,
                                region.reason or 'empty service region', region)
@@ -184,5 +201,11 @@ def service_area_grid(user: GroundUser, link: LinkConfig, altitude_m: float, spa
         xx, yy = np.meshgrid(gx, gy, indexing='ij')
         pts = np.column_stack([xx.ravel(), yy.ravel(), np.full(xx.size, altitude_m)])
         mask = valid_service_points(pts, user, d_max, los).reshape(shape)
+    if keep_out is not None and mask.any():
+        ij = np.argwhere(mask)
+        xy = lo + ij * spacing_m
+        mask[tuple(ij[shapely.intersects_xy(keep_out, xy[:, 0], xy[:, 1])].T)] = False
+        if not mask.any():
+            return ServiceArea(user, d_max, altitude_m, lo, spacing_m, mask, _CROWDED, region)
     reason = None if mask.any() else 'no grid point at the flight altitude has line of sight'
     return ServiceArea(user, d_max, altitude_m, lo, spacing_m, mask, reason, region)

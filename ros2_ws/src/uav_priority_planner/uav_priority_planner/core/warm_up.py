@@ -9,15 +9,20 @@ inside a planning time limit.
 import numpy as np
 
 from .geometry.los import LosIndex
+from .geometry.visibility import PlanarVisibility
 from .obstacles import CuboidSet
 from .optimize import kernels
 
 
 def main() -> int:
-    """Compile the line-of-sight and optimizer kernels on tiny inputs."""
+    """Compile the line-of-sight, transit-graph and optimizer kernels on tiny inputs."""
     box = CuboidSet(np.array([[0.0, 0.0]]), np.array([2.0]), np.array([2.0]), np.zeros(1),
                     np.zeros(1), np.array([5.0]))
     LosIndex(box).blocked(np.array([[-5.0, 0.0, 1.0]]), np.array([[5.0, 0.0, 1.0]]))
+    graph = PlanarVisibility(box.corners_xy())
+    ends = np.array([[-5.0, 0.0], [5.0, 0.0]])
+    graph.distances(ends)
+    graph.path(ends[0], ends[1])
     kernels.warm_up()
     return 0
 

@@ -53,9 +53,9 @@ import shapely  # noqa: E402
 
 from .options import add_figure_arguments, FIGURES  # noqa: E402
 from .scenes import (convergence_data, CONVERGENCE_METHODS, ConvergenceData,  # noqa: E402
-                     load_figure_map, map_label, METHOD_LABELS, progress_bar, quartiles,
-                     SYNTHETIC, tradeoff_data, TradeoffData, with_roof_station)
-from ..core.config import Config, load_config  # noqa: E402
+                     load_figure_map, map_label, METHOD_LABELS, paper_config, progress_bar,
+                     quartiles, SYNTHETIC, tradeoff_data, TradeoffData, with_roof_station)
+from ..core.config import Config  # noqa: E402
 from ..core.errors import InvalidInputError, PlannerError  # noqa: E402
 from ..core.link import d_max_m  # noqa: E402
 from ..core.obstacles import CuboidSet, ObstacleMap  # noqa: E402
@@ -626,7 +626,7 @@ def _config_of(ns) -> Config:
     if ns.name in ('tradeoff', 'convergence'):
         # Their I_w, method, iterations and bounds are per run (see run_figure).
         overrides = {'uav.altitude_m': overrides['uav.altitude_m']}
-    return load_config(ns.config, overrides)
+    return paper_config(ns.config, overrides)
 
 
 def run_figure(ns) -> int:

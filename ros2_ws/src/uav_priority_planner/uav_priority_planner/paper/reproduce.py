@@ -1,5 +1,5 @@
 """
-Fresh runs of the paper's three claims, written up as ``docs/reproduction.md``.
+Fresh runs of the paper's three claims and one of ours, written up as ``docs/reproduction.md``.
 
     python -m uav_priority_planner.paper.reproduce [--quick] [--out docs/reproduction.md]
         [--figures-dir docs/figures]
@@ -15,6 +15,11 @@ Fresh runs of the paper's three claims, written up as ``docs/reproduction.md``.
    :func:`core.planning.plan_mission`: how many users are served en route and the time that
    adds (the mission time against the flight time of the path through the stops alone); and
    the default solver with and without its en-route step on the same instances.
+4. Beyond the paper, under the legal ceiling: on the Abu Dhabi extract (``--abu-dhabi``,
+   skipped when absent), the 14 users of ``uav-planner scenario --seed 3`` planned with the
+   paper's rule (10 m above the tallest tower) and among the buildings under 120 m (the
+   planner's defaults): users served, objective, and whether each plan passes the clearance
+   check of the 120 m airspace.
 
 Every number of the report comes from the runs of the invocation that writes it; the
 sentences of "where we differ" are chosen by those numbers. The report's figures are drawn
@@ -40,8 +45,11 @@ from . import figures as fig
 from . import scenes
 from ..core.config import Config, load_config
 from ..core.geometry.los import LosIndex
+from ..core.maps import load_map
 from ..core.optimize.default import solve_default
 from ..core.planning import plan_mission, resolve_altitude
+from ..core.safety import check_plan, SafetyLimits
+from ..core.scenario import random_users, roof_station_xy
 
 #: Relative gap to the best known objective that counts as converged (claim 2).
 CONVERGED_REL = 0.05
@@ -73,6 +81,9 @@ class Settings:
     default_restarts: int
     run_limit_s: float
     dpi: int
+    ceiling_users: int = 14
+    ceiling_seed: int = 3
+    ceiling_limit_s: float = 60.0
 
 
 #: The report of ``make reproduce``.
@@ -87,7 +98,10 @@ QUICK = Settings(name='quick', maps=('synthetic',), tradeoff_users=6,
                  tradeoff_seeds=(2000, 2001), tradeoff_iterations={'alg6': 20, 'default': 3},
                  convergence_users=5, convergence_seeds=(1000, 1001), convergence_budget_s=0.4,
                  en_route_users=6, en_route_seeds=(3000, 3001), en_route_iterations=20,
-                 default_restarts=3, run_limit_s=20.0, dpi=40)
+                 default_restarts=3, run_limit_s=20.0, dpi=40, ceiling_users=4,
+                 ceiling_limit_s=2.0)
+#: Where ``make reproduce`` finds the Abu Dhabi extract (relative to the repository root).
+ABU_DHABI_PATH = pathlib.Path('..', 'shared', 'data', 'abudhabi_downtown_osm.geojson')
 
 #: How each map is described in the report.
 MAP_DESCRIPTIONS = {
@@ -130,6 +144,8 @@ class Results:
     en_route: Dict[str, List[EnRouteRun]] = field(default_factory=dict)
     stage_s: Dict[str, float] = field(default_factory=dict)
     figures: List[pathlib.Path] = field(default_factory=list)
+    ceiling: Dict[str, dict] = field(default_factory=dict)
+    ceiling_skipped: str = ''
 
 
 def _with_planner(config: Config, **changes) -> Config:
@@ -183,9 +199,41 @@ def measure_en_route(obstacle_map, config: Config, settings: Settings) -> tuple:
     return runs, best
 
 
-def run_all(settings: Settings, figures_dir: pathlib.Path) -> Results:
-    """Run the three claims; draw the report's figures into ``figures_dir``."""
-    config = load_config(None)
+def measure_ceiling(path: pathlib.Path, settings: Settings) -> Dict[str, dict]:
+    """
+    Plan the Abu Dhabi scenario with the paper's rule and under the 120 m ceiling.
+
+    Returns, per rule ('tallest + 10 m', 'among the buildings under 120 m'): altitude,
+    users served and planned, objective, mission time, feasibility, and whether the plan
+    passes the clearance check of the default airspace (120 m, 5 m).
+    """
+    law = load_config(None)
+    obstacle_map = load_map(path, law.buildings)
+    users = random_users(obstacle_map, settings.ceiling_users, settings.ceiling_seed)
+    sx, sy = roof_station_xy(obstacle_map)
+    base = {'station.x_m': sx, 'station.y_m': sy, 'planner.seed': settings.ceiling_seed,
+            'planner.time_limit_s': settings.ceiling_limit_s}
+    out = {}
+    for name, config in (('tallest + 10 m', scenes.paper_config(None, base)),
+                         ('among the buildings under 120 m', load_config(None, base))):
+        result = plan_mission(obstacle_map, users, config)
+        plan = result.plan
+        if plan is None:
+            out[name] = {'status': result.status, 'message': result.message}
+            continue
+        check = check_plan(plan, obstacle_map.cuboids, SafetyLimits.of(law.uav))
+        out[name] = {'status': result.status, 'altitude_m': plan.altitude_m,
+                     'served': len(plan.served_users()), 'n': len(plan.users),
+                     'objective': plan.objective, 'mission_s': plan.mission_time_s,
+                     'feasible': plan.feasible, 'legal': check.safe,
+                     'why': '' if check.safe else check.violations[0].message}
+    return out
+
+
+def run_all(settings: Settings, figures_dir: pathlib.Path,
+            abu_dhabi: pathlib.Path = ABU_DHABI_PATH) -> Results:
+    """Run the claims; draw the report's figures into ``figures_dir``."""
+    config = scenes.paper_config()
     res = Results(settings, config)
     figures_dir.mkdir(parents=True, exist_ok=True)
     maps = {}
@@ -227,6 +275,12 @@ def run_all(settings: Settings, figures_dir: pathlib.Path) -> Results:
                                          / f'reproduction_en_route_{name}.png', title,
                                          settings.dpi))
         res.stage_s[f'en_route_{name}'] = time.monotonic() - t0
+    t0 = time.monotonic()
+    if abu_dhabi.is_file():
+        res.ceiling = measure_ceiling(abu_dhabi, settings)
+        res.stage_s['ceiling'] = time.monotonic() - t0
+    else:
+        res.ceiling_skipped = f'{abu_dhabi} not found'
     return res
 
 
@@ -558,6 +612,53 @@ def en_route_section(res: Results) -> tuple:
     return row, '\n'.join(lines)
 
 
+def ceiling_section(res: Results) -> tuple:
+    """Return (summary row cells, markdown section) of the ceiling comparison."""
+    s = res.settings
+    title = '## 4. Beyond the paper: under the 120 m ceiling, among the buildings'
+    claim = ("(ours) Under the legal ceiling the planner serves the users the paper's rule "
+             'serves above the towers, without flying into one')
+    where = f'Abu Dhabi; seed {s.ceiling_seed}'
+    if not res.ceiling:
+        why = res.ceiling_skipped or 'not run'
+        return (('4', claim, f'skipped: {why}', where, 'not run'),
+                '\n'.join([title, '', f'Skipped: {why}.']))
+    lines = [title, '',
+             f'The Abu Dhabi extract (`../shared/data`, OSM, ODbL), {s.ceiling_users} users of '
+             f'`uav-planner scenario --seed {s.ceiling_seed}`, the station on the roof nearest '
+             f'the centre, the default method, {s.ceiling_limit_s:g} s per plan. The paper'
+             "'s rule flies 10 m above the tallest tower (a ceiling of 1000 m set for it); the "
+             "planner's defaults serve from the ceiling, 120 m, with transit among the "
+             'buildings and a 5 m clearance. "legal": the plan passes the independent '
+             'clearance check of the 120 m airspace (`core.safety`).', '',
+             '| rule | altitude | users served | objective | mission time | legal |',
+             '|---|---|---|---|---|---|']
+    cells = []
+    for name, r in res.ceiling.items():
+        if 'served' not in r:
+            lines.append(f'| {name} | - | {r["status"]}: {r["message"]} | | | |')
+            cells.append(f'{name}: {r["status"]}')
+            continue
+        legal = 'yes' if r['legal'] else f'no: {r["why"]}'
+        lines.append(f'| {name} | {r["altitude_m"]:.0f} m | {r["served"]}/{r["n"]} | '
+                     f'{r["objective"]:.1f} s | {r["mission_s"]:.1f} s'
+                     f'{"" if r["feasible"] else " (infeasible)"} | {legal} |')
+        cells.append(f'{name} ({r["altitude_m"]:.0f} m): {r["served"]}/{r["n"]} served, '
+                     f'objective {r["objective"]:.0f} s, legal {"yes" if r["legal"] else "no"}')
+    runs = [r for r in res.ceiling.values() if 'served' in r]
+    under = res.ceiling.get('among the buildings under 120 m', {})
+    above = res.ceiling.get('tallest + 10 m', {})
+    good = ('served' in under and under['legal']
+            and under['served'] >= max(r['served'] for r in runs))
+    verdict = 'shown' if good else 'not shown'
+    if 'served' in above and 'served' in under:
+        lines += ['', f'Above the towers {above["n"] - above["served"]} of {above["n"]} users are '
+                  'out of range (their d_max is shorter than the height) and the plan breaks '
+                  'the ceiling; among the buildings under it '
+                  f'{under["served"]} of {under["n"]} are served.']
+    return ('4', claim, '; '.join(cells), where, verdict), '\n'.join(lines)
+
+
 def _commit() -> str:
     try:
         out = subprocess.run(['git', 'rev-parse', '--short', 'HEAD'], capture_output=True,
@@ -572,7 +673,7 @@ def render_report(res: Results, out_path: pathlib.Path, total_s: float) -> str:
     """Return the markdown report of ``res`` (figure links relative to ``out_path``)."""
     s, cfg = res.settings, res.config
     rows, sections = [], []
-    for make in (tradeoff_section, convergence_section, en_route_section):
+    for make in (tradeoff_section, convergence_section, en_route_section, ceiling_section):
         row, text = make(res)
         rows.append(row)
         sections.append(text)
@@ -598,7 +699,8 @@ def render_report(res: Results, out_path: pathlib.Path, total_s: float) -> str:
               '- Users: `core.scenario.random_users(map, N, seed)` (uniform on open ground, '
               'priorities uniform in (0, 1]); station on the roof nearest the map centre '
               '(`roof_station_xy`); flight altitude 10 m above the tallest obstacle, as in the '
-              'paper.',
+              'paper (`paper.scenes.PAPER_AIRSPACE`: rule `above_roofs` under a ceiling of '
+              "1000 m set for these runs; the law's 120 m is the planner's default).",
               f"- The paper's parameters (the config defaults): speed {cfg.uav.speed_mps:g} m/s, "
               f'T_max {cfg.uav.t_max_s:g} s, {cfg.link.carrier_frequency_hz / 1e9:g} GHz, '
               f'{cfg.link.tx_power_w * 1e3:g} mW, antenna gains '
@@ -628,11 +730,13 @@ def main(argv: Optional[Sequence[str]] = None) -> int:
     parser.add_argument('--out', default='docs/reproduction.md', help='markdown to write')
     parser.add_argument('--figures-dir', default='docs/figures',
                         help="where the report's figures go")
+    parser.add_argument('--abu-dhabi', default=str(ABU_DHABI_PATH),
+                        help='the Abu Dhabi extract of claim 4 (skipped when absent)')
     args = parser.parse_args(argv)
     settings = QUICK if args.quick else FULL
     t0 = time.monotonic()
     out = pathlib.Path(args.out)
-    res = run_all(settings, pathlib.Path(args.figures_dir))
+    res = run_all(settings, pathlib.Path(args.figures_dir), pathlib.Path(args.abu_dhabi))
     text = render_report(res, out, time.monotonic() - t0)
     out.parent.mkdir(parents=True, exist_ok=True)
     out.write_text(text, encoding='utf-8')

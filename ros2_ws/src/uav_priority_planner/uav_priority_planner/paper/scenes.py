@@ -20,7 +20,7 @@ from typing import Callable, Dict, List, Optional, Sequence, Union
 import numpy as np
 from tqdm import tqdm
 
-from ..core.config import Config
+from ..core.config import Config, load_config
 from ..core.errors import InvalidInputError
 from ..core.frames import GeodeticOrigin
 from ..core.geometry.los import LosIndex
@@ -48,6 +48,23 @@ METHOD_LABELS = {'ga': 'Alg. 4 (GA)', 'alg5': 'Alg. 5', 'alg6': 'Alg. 6',
 TRADEOFF_IWS = (0.0, 2.0, 4.0)
 #: Iterations (Alg. 5/6) or generations (GA) when only the time limit should stop a run.
 UNBOUNDED_ITERATIONS = 10_000_000
+
+
+#: The paper's airspace: 10 m above the tallest obstacle (260 m over the synthetic downtown),
+#: under a ceiling the paper does not have. Every experiment of this package (figures, the
+#: reproduction report, the paper-faithful benches) sets it explicitly, above any building
+#: (core.obstacles.MAX_OBSTACLE_HEIGHT_M): the law's 120 m (the default) is not the paper's.
+PAPER_AIRSPACE = {'uav.altitude_rule': 'above_roofs', 'uav.max_altitude_m': 1000.0}
+
+
+def paper_config(path=None, overrides: Optional[dict] = None) -> Config:
+    """
+    Return the config of the paper's experiments: the file's, in :data:`PAPER_AIRSPACE`.
+
+    ``overrides`` (dotted keys, e.g. ``uav.altitude_m``) apply last; the airspace keys of
+    the file are replaced by the paper's.
+    """
+    return load_config(path, {**PAPER_AIRSPACE, **(overrides or {})})
 
 
 def quartiles(values) -> tuple:

@@ -32,7 +32,7 @@ def make_nodes(config: Config, map_file: str, vehicle_url: str,
         nodes.append(MapServer(config, map_file, context=context))
         nodes.append(UserRegistry(context=context))
         nodes.append(Planner(config, context=context))
-        nodes.append(MavlinkBridge(vehicle_url, context=context))
+        nodes.append(MavlinkBridge(vehicle_url, config, context=context))
     except Exception:
         for node in nodes:
             node.destroy_node()

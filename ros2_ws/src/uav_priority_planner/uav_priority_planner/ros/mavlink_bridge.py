@@ -7,6 +7,11 @@
   the transfer (the result says so; nothing is claimed uploaded). One upload at a time: a
   goal that arrives while one runs is rejected (the client sees the rejection at once).
   Served from its own callback group, so the node keeps taking plans and cancels meanwhile.
+- Before anything is sent, the plan is checked once more, independently of the planner,
+  against the latest ``obstacles`` with the node's ``uav.clearance_m``,
+  ``uav.min_altitude_m`` and ``uav.max_altitude_m`` (:func:`core.safety.require_safe`):
+  an unsafe plan, or no map to check it against, is refused (ERROR_UNSAFE_PLAN,
+  ERROR_NO_MAP) and nothing goes to the vehicle.
 - ``mission_progress`` (uav_planner_msgs/MissionProgress, event QoS): the vehicle's
   MISSION_CURRENT / MISSION_ITEM_REACHED from the start of an upload until the mission's
   last item is reached, for at most the upload's timeout + ``follow_progress_s`` (0: not
@@ -16,6 +21,7 @@
 import math
 import threading
 import time
+from typing import Optional
 
 from rcl_interfaces.msg import (FloatingPointRange, ParameterDescriptor, ParameterType,
                                 SetParametersResult)
@@ -23,15 +29,17 @@ from rclpy.action import ActionServer, CancelResponse, GoalResponse
 from rclpy.callback_groups import ReentrantCallbackGroup
 from rclpy.node import Node
 from uav_planner_msgs.action import UploadMission
-from uav_planner_msgs.msg import MissionProgress, Plan as PlanMsg
+from uav_planner_msgs.msg import MissionProgress, ObstacleMap as ObstacleMapMsg, Plan as PlanMsg
 
 from .busy import Busy
-from .conversions import msg_to_plan
+from .conversions import msg_to_obstacle_map, msg_to_plan
 from .diagnostics import Diagnostics
 from .node_main import run_node
 from .qos import EVENTS, LATCHED
-from ..core.errors import InvalidInputError
+from ..core.config import Config
+from ..core.errors import InvalidInputError, UnsafePlanError
 from ..core.mission import check_profile, mission_items_from_plan
+from ..core.safety import require_safe, SafetyLimits
 from ..core.validate import choice, real
 from ..mavlink.upload import follow_progress, upload_mission, UploadConfig
 
@@ -46,6 +54,8 @@ _ERROR_CODES = {
 }
 #: Least time between two feedback messages [s] (the last item always gets one).
 FEEDBACK_PERIOD_S = 0.1
+#: The safety limits the bridge checks with (``uav.<name>`` parameters).
+_LIMITS = ('clearance_m', 'min_altitude_m', 'max_altitude_m')
 #: Mission endings and frames, as the ROS parameters spell them.
 _ENDS = ('land', 'rtl')
 _FRAMES = ('relative', 'amsl')
@@ -62,11 +72,20 @@ class MavlinkBridge(Node):
 
     Parameters (ROS): ``vehicle_url``, ``profile`` (px4 | ardupilot), ``frame`` (relative |
     amsl), ``end`` (land | rtl), ``timeout_s``, ``heartbeat_timeout_s``,
-    ``acceptance_radius_m``, ``follow_progress_s``, ``signing_key`` (read only).
+    ``acceptance_radius_m``, ``follow_progress_s``, ``signing_key`` (read only), and the
+    safety limits ``uav.clearance_m``, ``uav.min_altitude_m``, ``uav.max_altitude_m`` (read
+    only, from ``config``).
     """
 
-    def __init__(self, vehicle_url: str = 'udpout:127.0.0.1:14540', **kwargs) -> None:
+    def __init__(self, vehicle_url: str = 'udpout:127.0.0.1:14540',
+                 config: Optional[Config] = None, **kwargs) -> None:
         super().__init__('mavlink_bridge', **kwargs)
+        uav = (config or Config()).uav
+        for name in _LIMITS:
+            self.declare_parameter(f'uav.{name}', float(getattr(uav, name)), ParameterDescriptor(
+                description=f'safety check before upload: uav.{name} [m] (read only)',
+                read_only=True))
+        self._map = None
         self.declare_parameter('vehicle_url', vehicle_url, ParameterDescriptor(
             description='vehicle connection, e.g. udpout:127.0.0.1:14540 (pymavlink URL)'))
         self.declare_parameter('profile', 'px4', ParameterDescriptor(
@@ -95,6 +114,7 @@ class MavlinkBridge(Node):
         self._last = None  # (time.monotonic(), UploadResult, url) of the last upload
         Diagnostics(self, self._health)
         self.create_subscription(PlanMsg, 'plan', self._on_plan, LATCHED)
+        self.create_subscription(ObstacleMapMsg, 'obstacles', self._on_obstacles, LATCHED)
         self._progress_pub = self.create_publisher(MissionProgress, 'mission_progress', EVENTS)
         # A group of its own, reentrant: goal and cancel requests are answered while an
         # upload runs (the node's executor is multi-threaded).
@@ -144,6 +164,15 @@ class MavlinkBridge(Node):
     def _on_plan(self, msg: PlanMsg) -> None:
         self._plan_msg = msg
 
+    def _on_obstacles(self, msg: ObstacleMapMsg) -> None:
+        try:
+            self._map = msg_to_obstacle_map(msg)
+        except InvalidInputError as err:
+            self.get_logger().error(f'obstacles: ignoring an invalid map: {err}')
+
+    def _limits(self) -> SafetyLimits:
+        return SafetyLimits(*(self.get_parameter(f'uav.{name}').value for name in _LIMITS))
+
     def _on_goal(self, _goal) -> GoalResponse:
         if not self._busy.claim():
             self.get_logger().warning('upload_mission: goal rejected, an upload is running')
@@ -177,13 +206,22 @@ class MavlinkBridge(Node):
             check_profile(profile)
         except InvalidInputError as err:
             return fail(UploadMission.Result.ERROR_INVALID_INPUT, str(err))
+        obstacle_map = self._map
+        if obstacle_map is None:
+            return fail(UploadMission.Result.ERROR_NO_MAP,
+                        'no obstacle map received yet: the plan cannot be checked')
         try:
+            plan = msg_to_plan(self._plan_msg)
+            report = require_safe(plan, obstacle_map, self._limits())
             items = mission_items_from_plan(
-                msg_to_plan(self._plan_msg), self.get_parameter('acceptance_radius_m').value,
+                plan, self.get_parameter('acceptance_radius_m').value,
                 profile=profile, frame=self.get_parameter('frame').value,
                 end=self.get_parameter('end').value)
+        except UnsafePlanError as err:
+            return fail(UploadMission.Result.ERROR_UNSAFE_PLAN, f'plan refused: {err}')
         except InvalidInputError as err:
             return fail(UploadMission.Result.ERROR_INVALID_PLAN, str(err))
+        self.get_logger().info(f'upload_mission: {report.summary()}')
         url = goal.url or self.get_parameter('vehicle_url').value
         timeout = goal.timeout_s if goal.timeout_s > 0.0 else self.get_parameter('timeout_s').value
         params = UploadConfig(heartbeat_timeout_s=self.get_parameter('heartbeat_timeout_s').value,

@@ -262,6 +262,8 @@ class Planner(Node):
             self.get_logger().info(f'plan_mission: {outcome.message}')
             goal_handle.canceled()
             return result
+        if outcome.status == 'unsafe':
+            return fail(PlanMission.Result.ERROR_UNSAFE_PLAN, outcome.message)
         if outcome.plan is None:
             return fail(PlanMission.Result.ERROR_INFEASIBLE, outcome.message)
         result.plan = self._publish_plan(outcome, obstacle_map)

@@ -16,9 +16,11 @@ def plot_plan(plan: Plan, obstacle_map: ObstacleMap, areas, out_path, dpi: int =
     """
     Write a top-view figure of ``plan`` to ``out_path`` (PNG).
 
-    Buildings are shaded by height; each user's valid service points (Algorithm 3's grid)
-    are drawn faintly in the user's colour; stops are red circles, users served en route
-    green squares (as in the paper's Fig. 6), the station a black star.
+    Buildings are shaded by height, outlined in red where they rise above the flight
+    altitude (the towers the path goes around); each user's valid service points (Algorithm
+    3's grid) are drawn faintly in the user's colour; stops are red circles, users served en
+    route green squares (as in the paper's Fig. 6), transit corners (waypoints that serve no
+    one) small blue dots, the station a black star.
     """
     fig, ax = plt.subplots(figsize=(9, 9))
     corners = obstacle_map.cuboids.corners_xy()
@@ -27,6 +29,11 @@ def plot_plan(plan: Plan, obstacle_map: ObstacleMap, areas, out_path, dpi: int =
                           linewidths=0.3, zorder=1)
     ax.add_collection(coll)
     fig.colorbar(coll, ax=ax, shrink=0.6, label='building top [m]')
+    towers = heights > plan.altitude_m
+    if towers.any():
+        ax.add_collection(PolyCollection(corners[towers], facecolors='none',
+                                         edgecolors='tab:red', linewidths=0.8, zorder=1))
+        ax.plot([], [], color='tab:red', lw=0.8, label='above the flight altitude')
     cmap = plt.get_cmap('autumn_r')
     for area in areas:
         if area.empty:
@@ -36,6 +43,10 @@ def plot_plan(plan: Plan, obstacle_map: ObstacleMap, areas, out_path, dpi: int =
                    linewidths=0, zorder=2)
     path = np.array([[w.x_m, w.y_m] for w in plan.waypoints])
     ax.plot(path[:, 0], path[:, 1], '--', color='tab:blue', lw=1.5, zorder=3, label='path')
+    corners_xy = np.array([[w.x_m, w.y_m] for w in plan.waypoints[2:-2] if not w.serves])
+    if len(corners_xy):
+        ax.scatter(corners_xy[:, 0], corners_xy[:, 1], s=8, color='tab:blue', zorder=3,
+                   label='transit corner')
     for u in plan.users:
         ax.scatter(u.position_m[0], u.position_m[1], s=60, color=cmap(u.w), edgecolors='k',
                    zorder=5)

@@ -3,9 +3,9 @@
 from collections import Counter
 import json
 import math
-import pathlib
 import time
 
+from city_data import ABU_DHABI_MISSING, abu_dhabi_path
 import numpy as np
 import osmium
 import pyproj
@@ -21,17 +21,6 @@ from uav_priority_planner.core.maps.tags import parse_length_m, parse_number
 A_M = 6378137.0
 E2 = (1.0 / 298.257223563) * (2.0 - 1.0 / 298.257223563)
 GEOD = pyproj.Geod(ellps='WGS84')
-
-ABU_DHABI_NAME = 'abudhabi_downtown_osm.geojson'
-
-
-def _abu_dhabi_path():
-    """Find ``<repo>/../shared/data/abudhabi_downtown_osm.geojson``, or None."""
-    for parent in pathlib.Path(__file__).resolve().parents:
-        candidate = parent / '..' / 'shared' / 'data' / ABU_DHABI_NAME
-        if candidate.is_file():
-            return candidate.resolve()
-    return None
 
 
 def _local_area_m2(lons, lats) -> float:
@@ -443,10 +432,9 @@ def test_helsinki_cover_against_one_rectangle_per_building():
 
 
 def test_abu_dhabi_geojson():
-    path = _abu_dhabi_path()
+    path = abu_dhabi_path()
     if path is None:
-        pytest.skip(f'{ABU_DHABI_NAME} not found in ../shared/data next to the repository '
-                    '(present only in the development tree)')
+        pytest.skip(ABU_DHABI_MISSING)
     options = BuildingsConfig()
     start = time.perf_counter()
     m = load_map(path, options)

@@ -168,8 +168,12 @@ def build_grid(center_xy_m: np.ndarray, cos: np.ndarray, sin: np.ndarray, half_m
 
 
 @numba.njit(cache=True, inline='always')
-def _clip(p, d, lo, hi, t_lo, t_hi):
-    """Intersect [t_lo, t_hi] with {t : lo <= p + t d <= hi}, as ``los._clip_slab``."""
+def clip_interval(p, d, lo, hi, t_lo, t_hi):
+    """
+    Intersect [t_lo, t_hi] with {t : lo <= p + t d <= hi}, as ``los._clip_slab``.
+
+    One slab of the slab method; the transit graph's kernels (:mod:`.visibility`) use it too.
+    """
     if d != 0.0:
         t1 = (lo - p) / d
         t2 = (hi - p) / d
@@ -189,19 +193,19 @@ def _cuboid_blocks(ax, ay, az, d2x, d2y, dz, c, s, cx, cy, hx, hy, zlo, zhi):
     """Exact slab test of one segment against one inflated cuboid, as ``_pairs_blocked``."""
     # The final interval is max(0, nears) .. min(1, fars): the order of the slabs does not
     # change it, so the cheapest (z) goes first and the test stops once it is empty.
-    t_lo, t_hi = _clip(az, dz, zlo, zhi, 0.0, 1.0)
+    t_lo, t_hi = clip_interval(az, dz, zlo, zhi, 0.0, 1.0)
     if t_lo > t_hi:
         return False
     rx = ax - cx
     ry = ay - cy
     px = c * rx + s * ry
     ddx = c * d2x + s * d2y
-    t_lo, t_hi = _clip(px, ddx, -hx, hx, t_lo, t_hi)
+    t_lo, t_hi = clip_interval(px, ddx, -hx, hx, t_lo, t_hi)
     if t_lo > t_hi:
         return False
     py = -s * rx + c * ry
     ddy = -s * d2x + c * d2y
-    t_lo, t_hi = _clip(py, ddy, -hy, hy, t_lo, t_hi)
+    t_lo, t_hi = clip_interval(py, ddy, -hy, hy, t_lo, t_hi)
     return t_lo <= t_hi
 
 
@@ -223,9 +227,9 @@ def _blocked_range(a, b, cub, bounds, ox, oy, cell, nx, ny, cell_start, cell_ite
         dz = b[i, 2] - az
         out[i] = False
         # The part of the segment inside the obstacles' padded bounding box.
-        s_lo, s_hi = _clip(az, dz, bounds[4], bounds[5], 0.0, 1.0)
-        s_lo, s_hi = _clip(ax, d2x, bounds[0], bounds[1], s_lo, s_hi)
-        s_lo, s_hi = _clip(ay, d2y, bounds[2], bounds[3], s_lo, s_hi)
+        s_lo, s_hi = clip_interval(az, dz, bounds[4], bounds[5], 0.0, 1.0)
+        s_lo, s_hi = clip_interval(ax, d2x, bounds[0], bounds[1], s_lo, s_hi)
+        s_lo, s_hi = clip_interval(ay, d2y, bounds[2], bounds[3], s_lo, s_hi)
         if s_lo > s_hi:
             continue
         if dz < 0.0:

@@ -65,6 +65,8 @@ EXACT_MAX_N = 14
 
 #: Most sweeps of one point refinement.
 _MAX_SWEEPS = 200
+#: Grid nodes whose legs the grid descent evaluates at a time, best lower bound first.
+_NODE_BATCH = 64
 
 #: Double-bridge kicks per order search of the iterated local search (more if time allows
 #: is not useful: the outer restarts perturb the points too).
@@ -298,7 +300,13 @@ def order_of(search: _Search, pts: np.ndarray, current) -> list:
 
 
 def refine_on_grid(problem: Problem, order, pts: np.ndarray, nodes: list) -> None:
-    """Coordinate descent of each visited user's point over its valid grid nodes (in place)."""
+    """
+    Coordinate descent of each visited user's point over its valid grid nodes (in place).
+
+    A node's cost is evaluated in the order of its lower bound (the travel model's
+    :meth:`travel.TravelModel.lower_bound_m`), in batches, until the bound of the next
+    node is no better than the best cost found: the same argmin as evaluating every node.
+    """
     travel = problem.travel
     above = problem.vehicle.above_m
     n = len(order)
@@ -309,17 +317,31 @@ def refine_on_grid(problem: Problem, order, pts: np.ndarray, nodes: list) -> Non
         for k, u in enumerate(order):
             prev = above if k == 0 else pts[order[k - 1]]
             nxt = above if k == n - 1 else pts[order[k + 1]]
-            cand = nodes[u]
-            cost = (remaining[k] * travel.leg_m(cand, prev)
-                    + remaining[k + 1] * travel.leg_m(cand, nxt))
-            j = int(np.argmin(cost))
+            j, cost = _best_node(travel, nodes[u], prev, nxt, remaining[k], remaining[k + 1])
             now = (remaining[k] * travel.leg_m(pts[u], prev)
                    + remaining[k + 1] * travel.leg_m(pts[u], nxt))
-            if cost[j] < now * (1.0 - MOVE_REL_TOL) - MOVE_ABS_TOL:
-                pts[u] = cand[j]
+            if cost < now * (1.0 - MOVE_REL_TOL) - MOVE_ABS_TOL:
+                pts[u] = nodes[u][j]
                 moved = True
         if not moved:
             break
+
+
+def _best_node(travel, cand: np.ndarray, prev: np.ndarray, nxt: np.ndarray, w_in: float,
+               w_out: float) -> tuple:
+    """Return (index, cost) of the node minimizing w_in |prev, c| + w_out |c, next|."""
+    bound = w_in * travel.lower_bound_m(cand, prev) + w_out * travel.lower_bound_m(cand, nxt)
+    ranked = np.argsort(bound, kind='stable')
+    best, best_j = np.inf, -1
+    for start in range(0, len(ranked), _NODE_BATCH):
+        idx = ranked[start:start + _NODE_BATCH]
+        if bound[idx[0]] >= best:
+            break
+        cost = (w_in * travel.leg_m(cand[idx], prev) + w_out * travel.leg_m(cand[idx], nxt))
+        i = int(np.argmin(cost))
+        if cost[i] < best:
+            best, best_j = float(cost[i]), int(idx[i])
+    return best_j, best
 
 
 def refine(search: _Search, order, pts: np.ndarray) -> None:

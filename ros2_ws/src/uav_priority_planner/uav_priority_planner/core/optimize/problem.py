@@ -11,7 +11,7 @@ from typing import Optional
 
 import numpy as np
 
-from .travel import StraightLineTravel
+from .travel import StraightLineTravel, TravelModel
 from ..errors import InvalidInputError
 from ..geometry.los import LosIndex
 from ..validate import finite_array, real
@@ -33,9 +33,10 @@ class Vehicle:
     """
     The UAV and its charging station.
 
-    The UAV climbs vertically from the station to the flight altitude, flies its tour in
-    that plane at constant speed and descends back onto the station; times count from
-    leaving the station.
+    The UAV climbs vertically from the station to the service altitude, flies its tour
+    (at that altitude, or over higher transit levels: the problem's travel model) at
+    constant speed and descends back onto the station; times count from leaving the
+    station.
 
     Parameters
     ----------
@@ -44,9 +45,11 @@ class Vehicle:
     altitude_m
         Flight altitude [m].
     speed_mps
-        Constant speed [m/s], > 0 (climb and descent too).
+        Constant cruise speed [m/s], > 0.
     t_max_s
         Largest mission time (battery) [s], > 0.
+    climb_mps
+        Vertical speed of climbs and descents [m/s], > 0; None: ``speed_mps``.
 
     Attributes
     ----------
@@ -68,6 +71,7 @@ class Vehicle:
     altitude_m: float
     speed_mps: float
     t_max_s: float
+    climb_mps: Optional[float] = None
     above_m: np.ndarray = field(init=False, repr=False)
     climb_s: float = field(init=False, repr=False)
 
@@ -81,11 +85,13 @@ class Vehicle:
                                          unit='m/s'))
         setattr_(self, 't_max_s', real(self.t_max_s, 't_max_s', lo=0.0, lo_open=True,
                                        unit='s'))
+        setattr_(self, 'climb_mps', self.speed_mps if self.climb_mps is None else real(
+            self.climb_mps, 'climb_mps', lo=0.0, lo_open=True, unit='m/s'))
         if station[2] >= self.altitude_m:
             raise InvalidInputError(f'station height {station[2]:.1f} m is not below the '
                                     f'flight altitude {self.altitude_m:.1f} m')
         setattr_(self, 'above_m', _array([station[0], station[1], self.altitude_m]))
-        setattr_(self, 'climb_s', (self.altitude_m - station[2]) / self.speed_mps)
+        setattr_(self, 'climb_s', (self.altitude_m - station[2]) / self.climb_mps)
 
     @property
     def tour_budget_s(self) -> float:
@@ -134,7 +140,7 @@ class Problem:
     iw: float
     los: LosIndex
     warm_start: tuple = ()
-    travel: Optional[StraightLineTravel] = None
+    travel: Optional[TravelModel] = None
     weights: np.ndarray = field(init=False, repr=False)
     dwell_s: np.ndarray = field(init=False, repr=False)
 

@@ -25,7 +25,8 @@ class Tour:
     Attributes
     ----------
     path_m : (m, 3) float
-        Airborne polyline: station above, stops, station above [m].
+        Airborne polyline: station above, stops and the transit vertices between them
+        (corners, climbs), station above [m].
     stop_users : tuple of int
         Area index served at each stop, in flight order.
     service : dict
@@ -34,6 +35,10 @@ class Tour:
         sum w^I_w t_s over served users [s].
     mission_time_s : float
         Back on the station [s].
+    vertex_t_s : (m,) float
+        Arrival time at each vertex of ``path_m`` [s].
+    stop_vertices : tuple of int
+        The vertex of ``path_m`` of each stop, in flight order.
 
     """
 
@@ -42,6 +47,8 @@ class Tour:
     service: dict
     objective: float
     mission_time_s: float
+    vertex_t_s: np.ndarray
+    stop_vertices: tuple
 
 
 @dataclass(frozen=True)
@@ -93,8 +100,9 @@ def build_tour(problem, chosen, stops, excluded=(), spacing_m: float = 2.0) -> O
 
     Each stop's user is served on arrival and the UAV hovers there for its ``dwell_s``; an
     excluded user is served where the path first enters its region, at the time the UAV
-    gets there (the hovering at the stops before it included). Leg lengths come from the
-    problem's travel model.
+    gets there (the hovering at the stops before it included). Each leg is the travel
+    model's path (:meth:`travel.TravelModel.path_m`): horizontal segments at the cruise
+    speed, vertical ones at the climb rate.
 
     Parameters
     ----------
@@ -123,17 +131,26 @@ def build_tour(problem, chosen, stops, excluded=(), spacing_m: float = 2.0) -> O
     speed_mps = vehicle.speed_mps
     stops = np.asarray(stops, dtype=int)
     excluded = np.asarray(excluded, dtype=int)
-    path = np.vstack([above[None, :], chosen[stops], above[None, :]])
-    legs = problem.travel.leg_m(path[:-1], path[1:])
-    arc_at = np.concatenate([[0.0], np.cumsum(legs)])            # of every path vertex [m]
-    # Hover before leaving each vertex: none above the station, the stop's user's dwell.
-    hover = np.concatenate([[0.0], problem.dwell_s[stops], [0.0]])
-    hovered = np.concatenate([[0.0], np.cumsum(hover)[:-1]])     # before reaching vertex i
-    arrival = climb_s + arc_at / speed_mps + hovered
-    service = {int(k): (float(arrival[i + 1]), tuple(map(float, chosen[k])), False)
+    ends = np.vstack([above[None, :], chosen[stops], above[None, :]])
+    pieces, at = [ends[:1]], [0]                   # the polyline; the vertex of each end
+    for a, b in zip(ends[:-1], ends[1:]):
+        leg = problem.travel.path_m(a, b)
+        pieces.append(leg[1:])
+        at.append(at[-1] + len(leg) - 1)
+    path = np.vstack(pieces)
+    at = np.asarray(at)
+    seg = np.diff(path, axis=0)
+    # Flight time of each segment: horizontal at the cruise speed, vertical at the climb rate.
+    seg_s = np.hypot(seg[:, 0], seg[:, 1]) / speed_mps + np.abs(seg[:, 2]) / vehicle.climb_mps
+    # Hover before leaving each vertex: the stop's user's dwell at a stop, else none.
+    hover = np.zeros(len(path))
+    hover[at[1:-1]] = problem.dwell_s[stops]
+    arrival = climb_s + np.concatenate([[0.0], np.cumsum(seg_s + hover[:-1])])
+    service = {int(k): (float(arrival[at[i + 1]]), tuple(map(float, chosen[k])), False)
                for i, k in enumerate(stops)}
     if len(excluded):
         samples, arc = sample_path(path, spacing_m)
+        arc_at = np.concatenate([[0.0], np.cumsum(np.linalg.norm(seg, axis=1))])
         for k in excluded:
             if problem.dwell_s[k] > 0.0:
                 raise ValueError(f'user {areas[k].user.user_id!r} has a dwell time and '
@@ -142,15 +159,30 @@ def build_tour(problem, chosen, stops, excluded=(), spacing_m: float = 2.0) -> O
                                         problem.los, areas[k].region)
             if hit is None:
                 return None
-            # Hovering counts at the vertices strictly before the entry point (an entry at a
-            # stop is served on arrival there, with the stop's own user).
-            before = int(np.searchsorted(arc_at, hit[0], side='left'))
-            service[int(k)] = (climb_s + hit[0] / speed_mps + float(hover[:before].sum()),
+            service[int(k)] = (_time_at(hit[0], arc_at, arrival, hover, seg_s),
                                tuple(map(float, hit[1])), True)
     weights = problem.weights
     objective = float(sum(weights[k] * t for k, (t, _, _) in service.items()))
     mission_time = float(arrival[-1] + climb_s)
-    return Tour(path, tuple(int(k) for k in stops), service, objective, mission_time)
+    return Tour(path, tuple(int(k) for k in stops), service, objective, mission_time,
+                arrival, tuple(int(i) for i in at[1:-1]))
+
+
+def _time_at(arc_m: float, arc_at: np.ndarray, arrival: np.ndarray, hover: np.ndarray,
+             seg_s: np.ndarray) -> float:
+    """
+    Return when the UAV is at arc length ``arc_m`` of its path [s].
+
+    At a vertex: its arrival (an entry at a stop is served on arrival, with the stop's own
+    user); on a segment: after the hover at the vertex before it, in proportion.
+    """
+    i = int(np.searchsorted(arc_at, arc_m, side='left'))
+    if i < len(arc_at) and arc_at[i] == arc_m:
+        return float(arrival[i])
+    k = min(max(i - 1, 0), len(seg_s) - 1)
+    span = arc_at[k + 1] - arc_at[k]
+    frac = (arc_m - arc_at[k]) / span if span > 0.0 else 0.0
+    return float(arrival[k] + hover[k] + frac * seg_s[k])
 
 
 def result_of(best, status: str, method: str, iterations: int, clock, message: str,

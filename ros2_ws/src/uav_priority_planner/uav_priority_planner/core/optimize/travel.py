@@ -3,58 +3,53 @@ What flying between two points costs: the one travel model every optimizer asks.
 
 No optimizer measures a leg itself. Each gets its legs from the problem's travel model
 (:attr:`problem.Problem.travel`): as a matrix between service points, the point above the
-station and grid nodes (:meth:`StraightLineTravel.matrix_m`, :meth:`StraightLineTravel.times_s`),
-or leg by leg for many pairs at once (:meth:`StraightLineTravel.leg_m`, the GA's
-population). The compiled kernels receive these matrices.
+station and grid nodes (``matrix_m``, ``times_s``), or leg by leg for many pairs at once
+(``leg_m``, the GA's population); ``path_m`` gives the polyline a leg flies. The compiled
+kernels receive these matrices.
 
-Today's model, :class:`StraightLineTravel`, flies every leg in a straight line at one
-altitude and constant speed (the flight plane is above every building). A model that flies
-around obstacles provides the same three methods and ``straight_line = False``: the default
-optimizer then refines service points over the grid nodes with this model's legs instead
-of its closed-form straight-line refinement (:func:`kernels.refine_points`).
+A leg's "length" is its flight time times the cruise speed: horizontal metres plus vertical
+metres scaled by speed / climb rate, so that length / speed is the time every optimizer
+uses (the dynamic programmes, both MILPs, the GA and the local search alike).
+
+- :class:`StraightLineTravel` flies every leg in a straight line (the service altitude is
+  clear of every obstacle: nothing is within the clearance of it).
+- :class:`TransitTravel` flies the shortest collision-free path among the buildings: at one
+  of the flight levels (the service altitude and levels above it up to the ceiling), along
+  the visibility graph of the grown footprints' corners
+  (:class:`core.geometry.visibility.PlanarVisibility`), with vertical climbs at both ends
+  when the level is above the service altitude. ``straight_line`` is False: the default
+  optimizer then refines service points over the grid nodes with these legs instead of its
+  closed-form straight-line refinement (:func:`kernels.refine_points`).
+
+:func:`travel_model` chooses between them.
 """
 
 import numpy as np
+import shapely
 
+from ..geometry.visibility import PlanarVisibility
+from ..obstacles import CuboidSet
+from ..transit import grown_corners, near_band
 from ..validate import finite_array, real
 
 
-class StraightLineTravel:
+class TravelModel:
     """
-    Straight legs at constant speed.
+    What the travel models share: matrices and time tables from their ``leg_m``.
 
-    Parameters
-    ----------
-    speed_mps
-        Flight speed [m/s], finite and > 0.
-
-    Raises
-    ------
-    InvalidInputError
-        If the speed is not a finite number > 0.
-
+    A model sets ``speed_mps`` and ``straight_line`` and provides ``leg_m(a, b)`` (lengths
+    of legs a[...] -> b[...], numpy broadcasting) and ``path_m(a, b)`` (one leg's polyline).
     """
 
-    #: Legs are straight lines (the default optimizer's closed-form refinement holds).
-    straight_line = True
+    speed_mps: float
+    straight_line: bool
 
-    def __init__(self, speed_mps: float) -> None:
-        self.speed_mps = real(speed_mps, 'speed_mps', lo=0.0, lo_open=True, unit='m/s')
-
-    def leg_m(self, a_m: np.ndarray, b_m: np.ndarray) -> np.ndarray:
+    def lower_bound_m(self, a_m: np.ndarray, b_m: np.ndarray) -> np.ndarray:
         """
-        Return the length of each leg a[...] -> b[...] [m] (numpy broadcasting).
+        Return a lower bound of each leg's length a[...] -> b[...] [m] (numpy broadcasting).
 
-        Parameters
-        ----------
-        a_m, b_m : (..., 3) float
-            Leg ends [m].
-
-        Returns
-        -------
-        (...) float
-            Leg lengths [m].
-
+        The straight line: no path is shorter (a model with climbs faster than its cruise
+        speed bounds them itself).
         """
         return np.linalg.norm(np.asarray(b_m, dtype=float) - np.asarray(a_m, dtype=float),
                               axis=-1)
@@ -108,3 +103,226 @@ class StraightLineTravel:
                                  (len(pts) - 1,), unit='s', lo=0.0)
             times[1:, :] += dwell[:, None]
         return times
+
+
+class StraightLineTravel(TravelModel):
+    """
+    Straight legs at constant speed.
+
+    Parameters
+    ----------
+    speed_mps
+        Flight speed [m/s], finite and > 0.
+
+    Raises
+    ------
+    InvalidInputError
+        If the speed is not a finite number > 0.
+
+    """
+
+    #: Legs are straight lines (the default optimizer's closed-form refinement holds).
+    straight_line = True
+
+    def __init__(self, speed_mps: float) -> None:
+        self.speed_mps = real(speed_mps, 'speed_mps', lo=0.0, lo_open=True, unit='m/s')
+
+    def leg_m(self, a_m: np.ndarray, b_m: np.ndarray) -> np.ndarray:
+        """
+        Return the length of each leg a[...] -> b[...] [m] (numpy broadcasting).
+
+        Parameters
+        ----------
+        a_m, b_m : (..., 3) float
+            Leg ends [m].
+
+        Returns
+        -------
+        (...) float
+            Leg lengths [m].
+
+        """
+        return np.linalg.norm(np.asarray(b_m, dtype=float) - np.asarray(a_m, dtype=float),
+                              axis=-1)
+
+    def path_m(self, a_m, b_m) -> np.ndarray:
+        """Return the polyline of the leg a -> b, (2, 3) [m]."""
+        return np.vstack([np.asarray(a_m, dtype=float).reshape(1, 3),
+                          np.asarray(b_m, dtype=float).reshape(1, 3)])
+
+
+class TransitTravel(TravelModel):
+    """
+    Shortest collision-free legs among the buildings, over one or more flight levels.
+
+    Every point a leg joins is at the service altitude ``levels_m[0]`` (service points, the
+    point above the station, grid nodes). A leg flies at one level h: it climbs vertically
+    from h0 to h, flies the shortest path at h that stays out of the grown footprints of
+    every obstacle near h, and descends to h0; its length is the path's plus the two climbs
+    scaled by speed / climb rate. The leg takes the level that gives the least. A level
+    above h0 is open to a leg only when both its vertical columns keep the clearance.
+    A point within the clearance of an obstacle has no leg (inf).
+
+    Parameters
+    ----------
+    cuboids
+        The obstacles.
+    levels_m
+        Flight levels [m], the service altitude first, increasing.
+    speed_mps, climb_mps
+        Cruise and vertical speeds [m/s], > 0.
+    clearance_m
+        Least distance from every obstacle [m], >= 0.
+
+    Attributes
+    ----------
+    graphs : tuple of PlanarVisibility
+        The visibility graph of each level.
+    build_s : float
+        Time the graphs took to build [s].
+
+    """
+
+    straight_line = False
+
+    def __init__(self, cuboids: CuboidSet, levels_m, speed_mps: float, climb_mps: float,
+                 clearance_m: float) -> None:
+        self.speed_mps = real(speed_mps, 'speed_mps', lo=0.0, lo_open=True, unit='m/s')
+        self.climb_mps = real(climb_mps, 'climb_mps', lo=0.0, lo_open=True, unit='m/s')
+        self.clearance_m = real(clearance_m, 'clearance_m', lo=0.0, unit='m')
+        levels = finite_array(np.asarray(levels_m, dtype=float).reshape(-1), 'levels_m',
+                              (None,), unit='m')
+        if levels.size == 0 or np.any(np.diff(levels) <= 0.0):
+            raise ValueError(f'levels_m must be increasing and non-empty, got {levels}')
+        self.levels_m = tuple(float(h) for h in levels)
+        self._factor = self.speed_mps / self.climb_mps
+        self.graphs = tuple(PlanarVisibility(grown_corners(
+            cuboids, near_band(cuboids, h, h, self.clearance_m), self.clearance_m))
+            for h in self.levels_m)
+        # The columns from h0 up to each higher level: a point inside one of these grown
+        # footprints cannot climb there.
+        h0 = self.levels_m[0]
+        self._columns = (None,) + tuple(
+            _prepared(grown_corners(cuboids, near_band(cuboids, h0, h, self.clearance_m),
+                                    self.clearance_m))
+            for h in self.levels_m[1:])
+        self.build_s = float(sum(g.build_s for g in self.graphs))
+
+    def _planar(self, j: int, a_xy: np.ndarray, b_xy: np.ndarray) -> np.ndarray:
+        """Return the shortest path lengths a[i] -> b[i] at level j [m] (inf: none)."""
+        graph = self.graphs[j]
+        d = np.hypot(*(b_xy - a_xy).T)
+        if not len(graph.polygons_xy) or not len(d):
+            return d
+        blocked = ~graph.visible(a_xy, b_xy)
+        if blocked.any():
+            ua, ia = np.unique(a_xy[blocked], axis=0, return_inverse=True)
+            ub, ib = np.unique(b_xy[blocked], axis=0, return_inverse=True)
+            ia, ib = ia.reshape(-1), ib.reshape(-1)
+            if len(ua) <= len(ub):
+                d[blocked] = graph.distances(ua, ub)[ia, ib]
+            else:
+                d[blocked] = graph.distances(ub, ua)[ib, ia]
+        return d
+
+    def _climb_open(self, j: int, xy: np.ndarray) -> np.ndarray:
+        column = self._columns[j]
+        if column is None:
+            return np.ones(len(xy), dtype=bool)
+        return ~shapely.contains_xy(column, xy[:, 0], xy[:, 1])
+
+    def _legs(self, a: np.ndarray, b: np.ndarray) -> tuple:
+        """Return (length (m,) [m], level index (m,)) of legs a[i] -> b[i] (flat)."""
+        a_xy, b_xy = a[:, :2], b[:, :2]
+        best = self._planar(0, a_xy, b_xy)
+        level = np.zeros(len(best), dtype=int)
+        h0 = self.levels_m[0]
+        straight = np.hypot(*(b_xy - a_xy).T)
+        for j in range(1, len(self.levels_m)):
+            climb = 2.0 * (self.levels_m[j] - h0) * self._factor
+            # Only a leg that is not straight at h0 can gain, and only by more than the climb.
+            todo = np.flatnonzero(best > straight + climb)
+            if not todo.size:
+                continue
+            open_ = self._climb_open(j, a_xy[todo]) & self._climb_open(j, b_xy[todo])
+            todo = todo[open_]
+            if not todo.size:
+                continue
+            d = self._planar(j, a_xy[todo], b_xy[todo]) + climb
+            better = d < best[todo]
+            best[todo[better]] = d[better]
+            level[todo[better]] = j
+        return best, level
+
+    def _points(self, p_m, name: str) -> np.ndarray:
+        p = np.asarray(p_m, dtype=float)
+        if p.shape[-1:] != (3,):
+            raise ValueError(f'{name} must end in 3 coordinates, got shape {p.shape}')
+        if p.size and np.max(np.abs(p[..., 2] - self.levels_m[0])) > 1e-6:
+            raise ValueError(f'{name}: every point must be at the service altitude '
+                             f'{self.levels_m[0]:g} m')
+        return p
+
+    def leg_m(self, a_m: np.ndarray, b_m: np.ndarray) -> np.ndarray:
+        """
+        Return the length of each leg a[...] -> b[...] [m] (numpy broadcasting; inf: none).
+
+        Parameters
+        ----------
+        a_m, b_m : (..., 3) float
+            Leg ends [m], at the service altitude.
+
+        """
+        a, b = np.broadcast_arrays(self._points(a_m, 'a_m'), self._points(b_m, 'b_m'))
+        shape = a.shape[:-1]
+        length, _ = self._legs(a.reshape(-1, 3), b.reshape(-1, 3))
+        return length.reshape(shape)
+
+    def path_m(self, a_m, b_m) -> np.ndarray:
+        """
+        Return the polyline of the leg a -> b, (k, 3) [m]: climb, corners, descent.
+
+        Raises
+        ------
+        ValueError
+            If no collision-free path joins them.
+
+        """
+        a = self._points(a_m, 'a_m').reshape(1, 3)
+        b = self._points(b_m, 'b_m').reshape(1, 3)
+        length, level = self._legs(a, b)
+        if not np.isfinite(length[0]):
+            raise ValueError(f'no collision-free path from {a[0]} to {b[0]}')
+        j = int(level[0])
+        h = self.levels_m[j]
+        graph = self.graphs[j]
+        if len(graph.polygons_xy) and not graph.visible(a[:, :2], b[:, :2])[0]:
+            xy = graph.path(a[0, :2], b[0, :2])
+        else:
+            xy = np.vstack([a[:, :2], b[:, :2]])
+        flat = np.column_stack([xy, np.full(len(xy), h)])
+        if j == 0:
+            return flat
+        return np.vstack([a, flat, b])
+
+
+def _prepared(corners: np.ndarray) -> shapely.Geometry:
+    """Return the prepared union of the rectangles ``corners`` (k, 4, 2)."""
+    geom = shapely.union_all(shapely.polygons(corners)) if len(corners) else shapely.Polygon()
+    shapely.prepare(geom)
+    return geom
+
+
+def travel_model(cuboids: CuboidSet, levels_m, speed_mps: float, climb_mps: float,
+                 clearance_m: float) -> TravelModel:
+    """
+    Return the travel model of a vehicle flying at ``levels_m`` among ``cuboids``.
+
+    :class:`StraightLineTravel` when no obstacle is within the clearance of the service
+    altitude (then none is near any higher level either, nor in any column: every leg is
+    straight), else :class:`TransitTravel`.
+    """
+    h0 = float(np.min(levels_m))
+    if not near_band(cuboids, h0, np.inf, clearance_m).size:
+        return StraightLineTravel(speed_mps)
+    return TransitTravel(cuboids, levels_m, speed_mps, climb_mps, clearance_m)
