@@ -44,6 +44,8 @@ import sys
 import time
 
 import numpy as np
+from scipy.sparse import csr_matrix
+from scipy.sparse.csgraph import dijkstra
 import shapely
 from timing import median_time
 
@@ -56,6 +58,7 @@ from uav_priority_planner.core.constants import TRANSIT_MARGIN_M  # noqa: E402
 from uav_priority_planner.core.errors import MapLoadError  # noqa: E402
 from uav_priority_planner.core.geometry.visibility import PlanarVisibility  # noqa: E402
 from uav_priority_planner.core.maps import load_map  # noqa: E402
+from uav_priority_planner.core.obstacles import CuboidSet  # noqa: E402
 from uav_priority_planner.core.synthetic import synthetic_downtown  # noqa: E402
 from uav_priority_planner.core.transit import grown_corners  # noqa: E402
 
@@ -350,6 +353,61 @@ def _lib_row(header, name, edges, build_s, build_x, res, dist, pairs):
             f'{worst:14.2e}{f" ({failed})" if failed else ""}')
 
 
+def brute_force_distance(polygons: np.ndarray, a: np.ndarray, b: np.ndarray) -> float:
+    """
+    Return the shortest path a -> b among ``polygons`` by the full visibility graph.
+
+    Every corner and both ends are nodes; an edge joins two nodes whose segment does not
+    cross any polygon's interior by more than 1e-7 m, decided by shapely (no tangent rule,
+    no grid): independent of ``PlanarVisibility``. scipy's Dijkstra on that graph.
+    """
+    polys = [shapely.Polygon(p) for p in polygons]
+    interiors = shapely.union_all(polys)
+    nodes = np.vstack([a[None, :], b[None, :], polygons.reshape(-1, 2)])
+    n = len(nodes)
+    rows, cols, weights = [], [], []
+    for i in range(n):
+        for j in range(i + 1, n):
+            seg = shapely.LineString([nodes[i], nodes[j]])
+            if seg.length == 0.0:
+                continue
+            if shapely.intersection(seg, interiors).length - shapely.intersection(
+                    seg, interiors.boundary).length > 1e-7:
+                continue
+            rows.append(i)
+            cols.append(j)
+            weights.append(seg.length)
+    graph = csr_matrix((weights, (rows, cols)), shape=(n, n))
+    return float(dijkstra(graph, directed=False, indices=0)[1])
+
+
+def optimality(scenes: int, seed: int) -> None:
+    """Print the largest relative difference from the brute force on small random scenes."""
+    rng = np.random.default_rng(seed)
+    worst, compared, unreachable = 0.0, 0, 0
+    for _ in range(scenes):
+        k = int(rng.integers(2, 7))
+        cub = CuboidSet(rng.uniform(-60, 60, (k, 2)), rng.uniform(5, 30, k),
+                        rng.uniform(5, 30, k), rng.uniform(-np.pi, np.pi, k), np.zeros(k),
+                        np.full(k, 100.0))
+        polygons = grown_corners(cub, np.arange(k), CLEARANCE_M)
+        graph = PlanarVisibility(polygons)
+        ends = rng.uniform(-90, 90, (2, 2))
+        if graph.blocked_xy(ends).any():
+            continue
+        ours = float(graph.distances(ends[:1], ends[1:])[0, 0])
+        ref = brute_force_distance(polygons, ends[0], ends[1])
+        if not (np.isfinite(ours) and np.isfinite(ref)):
+            unreachable += int(np.isfinite(ours) != np.isfinite(ref))
+            continue
+        worst = max(worst, abs(ours - ref) / ref)
+        compared += 1
+    print(f'\n== path optimality: {compared} random scenes of 2-6 grown boxes (seed {seed}): '
+          f'largest relative difference from the brute-force visibility graph of all corners '
+          f'(shapely edges, scipy Dijkstra) {worst:.2e} (target <= 1e-6); '
+          f'{unreachable} reachability disagreements')
+
+
 def main(argv=None):
     """
     Run the benchmark and print its tables; return the exit code (0).
@@ -368,6 +426,8 @@ def main(argv=None):
                         help='seconds per library build and per library all-pairs run')
     parser.add_argument('--seed', type=int, default=0)
     parser.add_argument('--no-libraries', dest='libraries', action='store_false')
+    parser.add_argument('--scenes', type=int, default=200,
+                        help='small random scenes of the path-optimality check')
     args = parser.parse_args(argv)
     start = time.perf_counter()
     PlanarVisibility(np.array([[[1.0, 1.0], [-1.0, 1.0], [-1.0, -1.0], [1.0, -1.0]]]))
@@ -382,6 +442,7 @@ def main(argv=None):
     else:
         print(f'\nAbu Dhabi map skipped: {ABU_DHABI} not found')
     bench_map('synthetic downtown (synthetic_downtown())', synthetic_downtown(), args)
+    optimality(args.scenes, args.seed)
     return 0
 
 

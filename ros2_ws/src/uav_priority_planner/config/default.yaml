@@ -21,7 +21,8 @@ uav:
   max_altitude_m: 120.0  # ceiling: highest flight altitude in the map frame [m] (120 m in the EU, 400 ft in the US)
   min_altitude_m: 10.0  # floor: lowest flight altitude in the map frame [m] (take-off and landing at the station excepted)
   clearance_m: 5.0  # least distance from every obstacle, horizontally and vertically [m]
-  transit_levels: 3  # flight levels for transit, from the service altitude up to the ceiling, evenly spaced [-]
+  service_levels: 2  # altitudes the UAV may serve from when altitude_m is null and altitude_rule is ceiling: the ceiling and, evenly spaced below it, down to just above every roof under the ceiling [-]
+  transit_levels: 3  # flight levels for transit, from the lowest service altitude up to the ceiling, evenly spaced [-]
   speed_mps: 5.0  # constant flight speed [m/s]
   climb_mps: null  # vertical speed of climbs and descents [m/s]; null: speed_mps
   t_max_s: 2100.0  # flight time of a full battery, E_max / P_UAV [s]

@@ -23,14 +23,25 @@ def test_alg6_plan_passes_the_independent_checker():
     assert plan.waypoints[1].z_m == plan.altitude_m        # climbs vertically first
 
 
-def test_the_default_altitude_is_the_ceiling():
+def test_the_default_altitudes_are_just_above_the_roofs_and_the_ceiling():
     obstacle_map, users = scene()
     cfg = config()
     cfg = dataclasses.replace(cfg, uav=dataclasses.replace(cfg.uav, altitude_rule='ceiling'))
     plan = plan_mission(obstacle_map, users, cfg).plan
     check_plan(plan, obstacle_map.cuboids, users)
-    assert plan.altitude_m == cfg.uav.max_altitude_m == 120.0
-    assert plan.stats['levels_m'] == [120.0] and plan.stats['transit_corners'] == 0
+    # Every box is under the ceiling: the low level clears the tallest by 5 m + 2 cm.
+    low = obstacle_map.tallest_m() + 5.02
+    assert plan.altitude_m == pytest.approx(low)
+    assert plan.stats['levels_m'] == pytest.approx([low, (low + 120.0) / 2.0, 120.0])
+    served = {round(u.service_xyz_m[2], 6) for u in plan.users if u.served}
+    assert served <= {round(low, 6), 120.0}
+    assert all(u.served for u in plan.users)
+    # A replan warm-started from it (method default) keeps its points where they serve.
+    cfg = dataclasses.replace(cfg, planner=dataclasses.replace(cfg.planner, method='default',
+                                                               time_limit_s=5.0))
+    again = plan_mission(obstacle_map, users, cfg, warm_start=plan).plan
+    check_plan(again, obstacle_map.cuboids, users)
+    assert all(u.served for u in again.users)
 
 
 def test_alg6_serves_some_low_priority_users_en_route_and_is_deterministic():

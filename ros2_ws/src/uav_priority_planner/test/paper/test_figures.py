@@ -15,7 +15,6 @@ import numpy as np
 import pytest
 
 from uav_priority_planner import cli
-from uav_priority_planner.core.config import load_config
 from uav_priority_planner.paper import figures, options, scenes
 
 #: Resolution of the test figures [pixels per inch] (small: fast).
@@ -85,7 +84,7 @@ def test_city_on_helsinki(tmp_path, capsys):
 
 
 def test_city_plan_marks_stops_and_en_route(small_map, tmp_path):
-    config = load_config(None, {'planner.iterations': 2, 'planner.time_limit_s': 5.0})
+    config = scenes.paper_config(None, {'planner.iterations': 2, 'planner.time_limit_s': 5.0})
     obstacle_map = scenes.load_figure_map(small_map, config)
     out = tmp_path / 'city.png'
     plan = figures.city_figure(obstacle_map, config, out, n_users=5, seed=1, dpi=DPI)

@@ -99,8 +99,12 @@ class UavConfig:
                                   '(take-off and landing at the station excepted)', 0.0, 5000.0)
     clearance_m: float = param(5.0, 'least distance from every obstacle, horizontally and '
                                'vertically [m]', 0.0, 1000.0)
-    transit_levels: int = param(3, 'flight levels for transit, from the service altitude up '
-                                'to the ceiling, evenly spaced [-]', 1, 20)
+    service_levels: int = param(2, 'altitudes the UAV may serve from when altitude_m is null '
+                                'and altitude_rule is ceiling: the ceiling and, evenly spaced '
+                                'below it, down to just above every roof under the ceiling '
+                                '[-]', 1, 10)
+    transit_levels: int = param(3, 'flight levels for transit, from the lowest service '
+                                'altitude up to the ceiling, evenly spaced [-]', 1, 20)
     speed_mps: float = param(5.0, 'constant flight speed [m/s]', 0.0, 100.0, True)
     climb_mps: Optional[float] = param(None, 'vertical speed of climbs and descents [m/s]; '
                                        'null: speed_mps', 0.0, 100.0, True)

@@ -26,8 +26,8 @@ from .optimize.solve import solve
 from .optimize.travel import travel_model, TravelModel
 from .plan import Plan, PlannedUser, Waypoint
 from .safety import check_path, check_plan, SafetyLimits
-from .service_area import service_area_grid
-from .transit import flight_levels, keep_out
+from .service_area import service_area_grid, ServiceAreaStack
+from .transit import flight_levels, keep_out, service_levels
 from .users import GroundUser
 
 
@@ -47,12 +47,14 @@ class PlanResult:
     areas: tuple = ()
 
 
-def resolve_altitude(config: Config, obstacle_map: ObstacleMap) -> float:
+def service_altitudes(config: Config, obstacle_map: ObstacleMap) -> tuple:
     """
-    Return the service altitude [m]: the configured one, else by ``uav.altitude_rule``.
+    Return the altitudes the UAV serves from [m], increasing.
 
-    'ceiling': ``uav.max_altitude_m``, among the buildings; 'above_roofs': the tallest
-    obstacle + ``uav.altitude_margin_m`` (the paper's rule), which must be under the ceiling.
+    ``uav.altitude_m`` if set; else by ``uav.altitude_rule``: 'ceiling': the automatic
+    levels under ``uav.max_altitude_m`` (:func:`core.transit.service_levels`,
+    ``uav.service_levels`` of them); 'above_roofs': the tallest obstacle +
+    ``uav.altitude_margin_m`` (the paper's rule), which must be under the ceiling.
 
     Raises
     ------
@@ -62,9 +64,10 @@ def resolve_altitude(config: Config, obstacle_map: ObstacleMap) -> float:
     """
     uav = config.uav
     if uav.altitude_m is not None:
-        return float(uav.altitude_m)
+        return (float(uav.altitude_m),)
     if uav.altitude_rule == 'ceiling':
-        return float(uav.max_altitude_m)
+        return service_levels(obstacle_map.cuboids, uav.max_altitude_m, uav.min_altitude_m,
+                              uav.clearance_m, uav.service_levels)
     altitude = obstacle_map.tallest_m() + uav.altitude_margin_m
     if altitude > uav.max_altitude_m:
         raise InvalidInputError(
@@ -73,7 +76,12 @@ def resolve_altitude(config: Config, obstacle_map: ObstacleMap) -> float:
             f'({uav.altitude_margin_m:g} m) = {altitude:.1f} m is above the ceiling '
             f'uav.max_altitude_m {uav.max_altitude_m:g} m; use altitude_rule ceiling to fly '
             'among the buildings, or raise the ceiling where the law allows it')
-    return max(altitude, uav.min_altitude_m)
+    return (max(altitude, uav.min_altitude_m),)
+
+
+def resolve_altitude(config: Config, obstacle_map: ObstacleMap) -> float:
+    """Return the altitude the UAV climbs to at the station: the lowest service altitude [m]."""
+    return service_altitudes(config, obstacle_map)[0]
 
 
 def resolve_station(config: Config, obstacle_map: ObstacleMap) -> np.ndarray:
@@ -126,9 +134,16 @@ def vehicle_of(config: Config, obstacle_map: ObstacleMap) -> Vehicle:
 
 
 def travel_of(config: Config, obstacle_map: ObstacleMap, vehicle: Vehicle) -> TravelModel:
-    """Return the travel model: straight legs, or transit among the buildings at the levels."""
+    """
+    Return the travel model: straight legs, or transit among the buildings over the levels.
+
+    The levels: the service altitudes, and ``uav.transit_levels`` evenly spaced from the
+    lowest of them up to the ceiling.
+    """
     uav = config.uav
-    levels = flight_levels(vehicle.altitude_m, uav.max_altitude_m, uav.transit_levels)
+    service = service_altitudes(config, obstacle_map)
+    levels = sorted(set(service) | set(flight_levels(service[0], uav.max_altitude_m,
+                                                     uav.transit_levels)))
     return travel_model(obstacle_map.cuboids, levels, uav.speed_mps, uav.vertical_mps,
                         uav.clearance_m)
 
@@ -187,12 +202,13 @@ def plan_mission(obstacle_map: ObstacleMap, users: Sequence[GroundUser], config:
                                 f'unsafe: {climb.violations[0].message}; move the station')
     travel = travel_of(config, obstacle_map, vehicle)
     los = LosIndex(obstacle_map.cuboids)
-    no_go = keep_out(obstacle_map.cuboids, vehicle.altitude_m, uav.clearance_m)
+    altitudes = service_altitudes(config, obstacle_map)
+    no_go = [keep_out(obstacle_map.cuboids, h, uav.clearance_m) for h in altitudes]
     areas = []
     for i, user in enumerate(users):
-        areas.append(service_area_grid(user, config.link, vehicle.altitude_m,
-                                       config.service_area.grid_spacing_m, los,
-                                       keep_out=no_go))
+        levels = [service_area_grid(user, config.link, h, config.service_area.grid_spacing_m,
+                                    los, keep_out=zone) for h, zone in zip(altitudes, no_go)]
+        areas.append(levels[0] if len(levels) == 1 else ServiceAreaStack(levels))
         if progress is not None:
             progress(Progress('service_areas', i + 1, len(users), math.nan,
                               time.monotonic() - t0, 0))

@@ -16,6 +16,7 @@ import shapely
 
 from .config import LinkConfig
 from .constants import BOUNDARY_CHECK_M
+from .errors import InvalidInputError
 from .geometry.los import LosIndex
 from .link import d_max_m
 from .regions import polygonal, rasterize, service_region, ServiceRegion
@@ -106,6 +107,96 @@ class ServiceArea:
     def empty(self) -> bool:
         """Return True when no grid node is valid."""
         return not bool(self.mask.any())
+
+    @property
+    def altitudes_m(self) -> tuple:
+        """Return the one altitude of the area [m], as :class:`ServiceAreaStack` does."""
+        return (self.altitude_m,)
+
+    def grid_nodes(self) -> tuple:
+        """
+        Return every grid node, valid or not, and which are valid (the GA's chromosome).
+
+        Returns
+        -------
+        tuple
+            (nodes (M_x M_y, 3) ENU [m] in row-major order of ``mask``, valid (M_x M_y,)
+            bool).
+
+        """
+        ij = np.argwhere(np.ones(self.mask.shape, dtype=bool))      # row-major = mask.ravel()
+        xy = np.asarray(self.grid_min_xy_m, dtype=float) + ij * self.spacing_m
+        return (np.column_stack([xy, np.full(len(xy), self.altitude_m)]).reshape(-1, 3),
+                self.mask.ravel().copy())
+
+
+@dataclass(frozen=True)
+class ServiceAreaStack:
+    """
+    One user's service areas at several altitudes: the UAV may serve it from any of them.
+
+    It offers what the optimizers read of a :class:`ServiceArea` (``user``, ``d_max_m``,
+    ``points_xyz_m``, ``empty``, ``reason``, ``grid_nodes``) over all the levels. Its
+    ``region`` is None: a path that changes level is not at one region's altitude, so
+    service on the way is found by sampling the path with Algorithm 2
+    (:func:`core.optimize.en_route.first_service_on_path`).
+
+    Parameters
+    ----------
+    levels
+        The user's ServiceArea at each altitude, lowest first (same user).
+
+    """
+
+    levels: tuple
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, 'levels', tuple(self.levels))
+        if not self.levels or len({id(a.user) for a in self.levels}) != 1:
+            raise InvalidInputError("a ServiceAreaStack needs one user's areas, at least one")
+
+    @property
+    def user(self) -> GroundUser:
+        """Return the user."""
+        return self.levels[0].user
+
+    @property
+    def d_max_m(self) -> float:
+        """Return the user's largest service distance [m]."""
+        return self.levels[0].d_max_m
+
+    @property
+    def region(self) -> None:
+        """Return None: a stack has no one region; see the class docstring."""
+        return None
+
+    @property
+    def altitudes_m(self) -> tuple:
+        """Return the altitude of each level [m]."""
+        return tuple(a.altitude_m for a in self.levels)
+
+    @property
+    def points_xyz_m(self) -> np.ndarray:
+        """Return the valid service points of every level, (k, 3) ENU [m]."""
+        return np.vstack([a.points_xyz_m for a in self.levels]).reshape(-1, 3)
+
+    @property
+    def empty(self) -> bool:
+        """Return True when no level has a valid node."""
+        return all(a.empty for a in self.levels)
+
+    @property
+    def reason(self) -> Optional[str]:
+        """Return why no level serves the user (None when one does)."""
+        if not self.empty:
+            return None
+        return '; '.join(f'at {a.altitude_m:g} m: {a.reason}' for a in self.levels)
+
+    def grid_nodes(self) -> tuple:
+        """Return every level's grid nodes and their validity, concatenated."""
+        parts = [a.grid_nodes() for a in self.levels]
+        return (np.vstack([p[0] for p in parts]).reshape(-1, 3),
+                np.concatenate([p[1] for p in parts]))
 
 
 def horizontal_radius_m(d_max: float, height_above_user_m: float) -> float:

@@ -18,6 +18,10 @@ from .errors import InvalidInputError
 from .obstacles import CuboidSet
 from .validate import integer, real
 
+#: Automatic service levels closer than this to the ceiling are dropped [m]: a level a few
+#: metres below another changes no service region that matters.
+MIN_LEVEL_GAP_M = 10.0
+
 
 def near_band(cuboids: CuboidSet, z_lo_m: float, z_hi_m: float,
               clearance_m: float) -> np.ndarray:
@@ -97,3 +101,42 @@ def flight_levels(altitude_m: float, ceiling_m: float, count: int) -> tuple:
     if count == 1 or altitude_m == ceiling_m:
         return (altitude_m,)
     return tuple(float(h) for h in np.linspace(altitude_m, ceiling_m, count))
+
+
+def service_levels(cuboids: CuboidSet, ceiling_m: float, floor_m: float, clearance_m: float,
+                   count: int) -> tuple:
+    """
+    Return the automatic service altitudes: the ceiling and up to ``count - 1`` below it.
+
+    The lowest is just above every roof that stays under the ceiling's band (the tallest
+    such roof + the clearance + the margin), and not below the floor: there only the towers
+    that rise into the ceiling's band are obstacles, as at the ceiling, while the service
+    disks are wider. The others are evenly spaced up to the ceiling. When the lowest is
+    within ``MIN_LEVEL_GAP_M`` of the ceiling, the ceiling alone.
+
+    Parameters
+    ----------
+    cuboids
+        The obstacles.
+    ceiling_m, floor_m
+        The airspace [m].
+    clearance_m
+        The clearance [m].
+    count
+        Levels wanted, >= 1.
+
+    Returns
+    -------
+    tuple of float
+        Increasing altitudes [m], the ceiling last.
+
+    """
+    count = integer(count, 'service_levels', lo=1)
+    pad = clearance_m + TRANSIT_MARGIN_M
+    tops = np.asarray(cuboids.top_m, dtype=float)
+    under = tops[tops <= ceiling_m - pad]
+    low = max(float(floor_m), (float(under.max()) + pad + TRANSIT_MARGIN_M) if under.size
+              else float(floor_m))
+    if count == 1 or ceiling_m - low < MIN_LEVEL_GAP_M:
+        return (float(ceiling_m),)
+    return tuple(float(h) for h in np.linspace(low, ceiling_m, count))

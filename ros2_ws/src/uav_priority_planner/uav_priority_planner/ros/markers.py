@@ -93,8 +93,10 @@ def plan_markers(plan, areas, cuboids, stamp) -> MarkerArray:
         m.text = user.user_id
         markers.append(m)
     ident = 0
-    for area in areas:
-        region = area.region
+    # A user served from several altitudes (a ServiceAreaStack) has a region at each.
+    regions = [(level.region, area.user.w) for area in areas
+               for level in getattr(area, 'levels', (area,))]
+    for region, w in regions:
         if region is None or region.empty:
             continue
         for part in shapely.get_parts(region.polygon):
@@ -102,7 +104,7 @@ def plan_markers(plan, areas, cuboids, stamp) -> MarkerArray:
                 m = _marker('regions', ident, Marker.LINE_STRIP, stamp)
                 ident += 1
                 m.scale.x = LINE_WIDTH_M / 2
-                m.color = priority_color(area.user.w, 0.8)
+                m.color = priority_color(w, 0.8)
                 m.points = [Point(x=float(x), y=float(y), z=float(region.altitude_m))
                             for x, y in shapely.get_coordinates(ring)]
                 markers.append(m)

@@ -16,7 +16,7 @@ from uav_priority_planner.core.obstacles import CuboidSet
 from uav_priority_planner.core.optimize.travel import (StraightLineTravel, TransitTravel,
                                                        travel_model)
 from uav_priority_planner.core.safety import check_path, SafetyLimits
-from uav_priority_planner.core.transit import flight_levels, keep_out
+from uav_priority_planner.core.transit import flight_levels, keep_out, service_levels
 
 CLEAR = 5.0
 #: The grown footprint's half side over the footprint's: clearance and the 1 cm margin.
@@ -124,5 +124,29 @@ def test_levels_and_points_are_checked():
         flight_levels(130.0, 120.0, 3)
     assert flight_levels(120.0, 120.0, 3) == (120.0,)
     travel = TransitTravel(boxes((0, 0, 20, 20, 300)), (100.0,), 5.0, 5.0, CLEAR)
-    with pytest.raises(ValueError, match='service altitude'):
+    with pytest.raises(ValueError, match='flight level'):
         travel.leg_m(np.array([0.0, 50.0, 90.0]), np.array([0.0, -50.0, 100.0]))
+
+
+def test_automatic_service_levels_clear_every_roof_under_the_ceiling():
+    city = boxes((0, 0, 10, 10, 40), (50, 0, 10, 10, 100), (100, 0, 10, 10, 300))
+    # The tallest roof under the ceiling's band is 100 m: 100 + 5 + 0.01 + 0.01.
+    assert service_levels(city, 120.0, 10.0, CLEAR, 2) == pytest.approx((105.02, 120.0))
+    assert service_levels(city, 120.0, 10.0, CLEAR, 3) == pytest.approx((105.02, 112.51, 120.0))
+    assert service_levels(city, 120.0, 10.0, CLEAR, 1) == (120.0,)
+    # A roof at 112 m leaves less than 10 m below the ceiling: the ceiling alone.
+    assert service_levels(boxes((0, 0, 10, 10, 112)), 120.0, 10.0, CLEAR, 2) == (120.0,)
+    # Only towers: down to the floor.
+    assert service_levels(boxes((0, 0, 10, 10, 300)), 120.0, 30.0, CLEAR, 2) == (30.0, 120.0)
+
+
+def test_points_at_different_levels_climb_or_descend_at_their_ends():
+    tower = boxes((0, 0, 20, 20, 300))
+    travel = TransitTravel(tower, (60.0, 120.0), 5.0, 5.0, CLEAR)
+    a, b = np.array([-50.0, 0.0, 60.0]), np.array([-50.0, 40.0, 120.0])
+    assert travel.leg_m(a, b) == pytest.approx(40.0 + 60.0)
+    path = travel.path_m(a, b)
+    assert polyline_length(path) == pytest.approx(100.0)
+    assert check_path(path, tower, SafetyLimits(CLEAR, 10.0, 120.0), station_ends=False).safe
+    with pytest.raises(ValueError, match='flight level'):
+        travel.leg_m(a, np.array([0.0, 50.0, 90.0]))

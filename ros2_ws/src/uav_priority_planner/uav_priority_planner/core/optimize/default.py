@@ -245,7 +245,7 @@ def start_points(problem: Problem, nodes: list) -> np.ndarray:
     Return the start point of each user (n, 3) [m].
 
     The valid grid node closest to the point above the user, or the problem's warm-start
-    point where it still serves its user (Algorithm 2).
+    point where it is at one of the area's altitudes and still serves its user (Algorithm 2).
     """
     n = problem.n
     start = np.array([nodes[i][np.argmin(np.linalg.norm(nodes[i][:, :2]
@@ -254,8 +254,11 @@ def start_points(problem: Problem, nodes: list) -> np.ndarray:
     for i, point in enumerate(problem.warm_start):
         if point is None:
             continue
-        p = np.array([point[0], point[1], problem.vehicle.altitude_m], dtype=float)
         area = problem.areas[i]
+        p = np.array(point, dtype=float)
+        # Only at one of the area's altitudes (a previous plan may have flown elsewhere).
+        if not np.any(np.abs(np.asarray(area.altitudes_m) - p[2]) <= 1e-6):
+            continue
         if valid_service_points(p[None, :], area.user, area.d_max_m, problem.los)[0]:
             start[i] = p
     return start

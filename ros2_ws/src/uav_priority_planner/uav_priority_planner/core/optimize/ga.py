@@ -44,12 +44,10 @@ class _Grid:
 def _grid(problem: Problem) -> _Grid:
     nodes, valid, sizes = [], [], []
     for a in problem.areas:
-        mask = np.asarray(a.mask, dtype=bool)
-        ij = np.argwhere(np.ones(mask.shape, dtype=bool))        # row-major = mask.ravel()
-        xy = np.asarray(a.grid_min_xy_m, dtype=float) + ij * a.spacing_m
-        nodes.append(np.column_stack([xy, np.full(len(xy), problem.vehicle.altitude_m)]))
-        valid.append(mask.ravel())
-        sizes.append(mask.size)
+        xyz, ok = a.grid_nodes()
+        nodes.append(xyz)
+        valid.append(ok)
+        sizes.append(len(ok))
     size = np.array(sizes, dtype=np.int64)
     offset = np.concatenate([[0], np.cumsum(size)[:-1]]).astype(np.int64)
     return _Grid(np.vstack(nodes).reshape(-1, 3), np.concatenate(valid), offset, size)
@@ -172,7 +170,7 @@ def solve_ga(problem: Problem, settings: PlannerConfig, progress: ProgressCallba
     params = settings.ga
     n = problem.n
     for a in problem.areas:
-        if np.asarray(a.mask).size == 0:
+        if len(a.grid_nodes()[1]) == 0:
             return SolveResult('no_solution', False, f'user {a.user.user_id} has no '
                                'service-area grid', None, False, 0, clock.elapsed_s(), 0.0,
                                'ga', {'evaluations': 0, 'best_fitness': -math.inf})

@@ -11,13 +11,12 @@ A leg's "length" is its flight time times the cruise speed: horizontal metres pl
 metres scaled by speed / climb rate, so that length / speed is the time every optimizer
 uses (the dynamic programmes, both MILPs, the GA and the local search alike).
 
-- :class:`StraightLineTravel` flies every leg in a straight line (the service altitude is
-  clear of every obstacle: nothing is within the clearance of it).
+- :class:`StraightLineTravel` flies every leg in a straight line (one service altitude,
+  and no building comes within the clearance of it).
 - :class:`TransitTravel` flies the shortest collision-free path among the buildings: at one
-  of the flight levels (the service altitude and levels above it up to the ceiling), along
-  the visibility graph of the grown footprints' corners
-  (:class:`core.geometry.visibility.PlanarVisibility`), with vertical climbs at both ends
-  when the level is above the service altitude. ``straight_line`` is False: the default
+  of the flight levels, along the visibility graph of the grown footprints' corners
+  (:class:`core.geometry.visibility.PlanarVisibility`), with vertical climbs or descents at
+  both ends when the level is not the ends' own. ``straight_line`` is False: the default
   optimizer then refines service points over the grid nodes with these legs instead of its
   closed-form straight-line refinement (:func:`kernels.refine_points`).
 
@@ -155,20 +154,21 @@ class TransitTravel(TravelModel):
     """
     Shortest collision-free legs among the buildings, over one or more flight levels.
 
-    Every point a leg joins is at the service altitude ``levels_m[0]`` (service points, the
-    point above the station, grid nodes). A leg flies at one level h: it climbs vertically
-    from h0 to h, flies the shortest path at h that stays out of the grown footprints of
-    every obstacle near h, and descends to h0; its length is the path's plus the two climbs
-    scaled by speed / climb rate. The leg takes the level that gives the least. A level
-    above h0 is open to a leg only when both its vertical columns keep the clearance.
-    A point within the clearance of an obstacle has no leg (inf).
+    Every point a leg joins is at one of the levels (service points, the point above the
+    station, grid nodes). A leg a -> b flies at one level h: it climbs or descends
+    vertically from a's level to h, flies the shortest path at h that stays out of the
+    grown footprints of every obstacle near h, and climbs or descends to b's level; its
+    length is the path's plus the vertical metres scaled by speed / climb rate. The leg
+    takes the level that gives the least. A vertical move is open only where its column
+    keeps the clearance. A point within the clearance of an obstacle at every level it
+    could use has no leg (inf).
 
     Parameters
     ----------
     cuboids
         The obstacles.
     levels_m
-        Flight levels [m], the service altitude first, increasing.
+        Flight levels [m], increasing.
     speed_mps, climb_mps
         Cruise and vertical speeds [m/s], > 0.
     clearance_m
@@ -195,18 +195,35 @@ class TransitTravel(TravelModel):
         if levels.size == 0 or np.any(np.diff(levels) <= 0.0):
             raise ValueError(f'levels_m must be increasing and non-empty, got {levels}')
         self.levels_m = tuple(float(h) for h in levels)
+        self._levels = levels
         self._factor = self.speed_mps / self.climb_mps
+        self._cuboids = cuboids
         self.graphs = tuple(PlanarVisibility(grown_corners(
             cuboids, near_band(cuboids, h, h, self.clearance_m), self.clearance_m))
             for h in self.levels_m)
-        # The columns from h0 up to each higher level: a point inside one of these grown
-        # footprints cannot climb there.
-        h0 = self.levels_m[0]
-        self._columns = (None,) + tuple(
-            _prepared(grown_corners(cuboids, near_band(cuboids, h0, h, self.clearance_m),
-                                    self.clearance_m))
-            for h in self.levels_m[1:])
+        # The vertical columns between two levels: a point inside one of these grown
+        # footprints cannot climb or descend between them (built when first needed).
+        self._columns = {}
         self.build_s = float(sum(g.build_s for g in self.graphs))
+
+    def _column(self, i: int, j: int) -> shapely.Geometry:
+        key = (min(i, j), max(i, j))
+        if key not in self._columns:
+            lo, hi = self.levels_m[key[0]], self.levels_m[key[1]]
+            self._columns[key] = _prepared(grown_corners(
+                self._cuboids, near_band(self._cuboids, lo, hi, self.clearance_m),
+                self.clearance_m))
+        return self._columns[key]
+
+    def _vertical_open(self, xy: np.ndarray, at: np.ndarray, j: int) -> np.ndarray:
+        """Return whether each point xy[k], at level at[k], can move vertically to level j."""
+        ok = np.ones(len(xy), dtype=bool)
+        for i in np.unique(at):
+            if i == j:
+                continue
+            rows = np.flatnonzero(at == i)
+            ok[rows] = ~shapely.contains_xy(self._column(int(i), j), xy[rows, 0], xy[rows, 1])
+        return ok
 
     def _planar(self, j: int, a_xy: np.ndarray, b_xy: np.ndarray) -> np.ndarray:
         """Return the shortest path lengths a[i] -> b[i] at level j [m] (inf: none)."""
@@ -225,42 +242,45 @@ class TransitTravel(TravelModel):
                 d[blocked] = graph.distances(ub, ua)[ib, ia]
         return d
 
-    def _climb_open(self, j: int, xy: np.ndarray) -> np.ndarray:
-        column = self._columns[j]
-        if column is None:
-            return np.ones(len(xy), dtype=bool)
-        return ~shapely.contains_xy(column, xy[:, 0], xy[:, 1])
-
     def _legs(self, a: np.ndarray, b: np.ndarray) -> tuple:
-        """Return (length (m,) [m], level index (m,)) of legs a[i] -> b[i] (flat)."""
+        """Return (length (m,) [m], level index (m,), -1: none) of legs a[i] -> b[i] (flat)."""
         a_xy, b_xy = a[:, :2], b[:, :2]
-        best = self._planar(0, a_xy, b_xy)
-        level = np.zeros(len(best), dtype=int)
-        h0 = self.levels_m[0]
+        a_at, b_at = self._level_index(a[:, 2]), self._level_index(b[:, 2])
         straight = np.hypot(*(b_xy - a_xy).T)
-        for j in range(1, len(self.levels_m)):
-            climb = 2.0 * (self.levels_m[j] - h0) * self._factor
-            # Only a leg that is not straight at h0 can gain, and only by more than the climb.
-            todo = np.flatnonzero(best > straight + climb)
+        best = np.full(len(a), np.inf)
+        level = np.full(len(a), -1, dtype=int)
+        # Each leg's own levels first (no climb), then the others by their climb.
+        for j in sorted(range(len(self.levels_m)),
+                        key=lambda k: -int(np.sum((a_at == k) | (b_at == k)))):
+            h = self.levels_m[j]
+            climb = (np.abs(a[:, 2] - h) + np.abs(b[:, 2] - h)) * self._factor
+            # Only a level whose straight line and climb beat the best so far can gain.
+            todo = np.flatnonzero(straight + climb < best)
             if not todo.size:
                 continue
-            open_ = self._climb_open(j, a_xy[todo]) & self._climb_open(j, b_xy[todo])
-            todo = todo[open_]
+            todo = todo[self._vertical_open(a_xy[todo], a_at[todo], j)
+                        & self._vertical_open(b_xy[todo], b_at[todo], j)]
             if not todo.size:
                 continue
-            d = self._planar(j, a_xy[todo], b_xy[todo]) + climb
+            d = self._planar(j, a_xy[todo], b_xy[todo]) + climb[todo]
             better = d < best[todo]
             best[todo[better]] = d[better]
             level[todo[better]] = j
         return best, level
 
+    def _level_index(self, z: np.ndarray) -> np.ndarray:
+        """Return the level index of each height (ValueError for one not at a level)."""
+        k = np.abs(z[:, None] - self._levels[None, :]).argmin(axis=1)
+        off = np.abs(z - self._levels[k]) > 1e-6
+        if off.any():
+            raise ValueError(f'every point must be at a flight level {self.levels_m} m, got '
+                             f'z = {float(z[np.argmax(off)]):g} m')
+        return k
+
     def _points(self, p_m, name: str) -> np.ndarray:
         p = np.asarray(p_m, dtype=float)
         if p.shape[-1:] != (3,):
             raise ValueError(f'{name} must end in 3 coordinates, got shape {p.shape}')
-        if p.size and np.max(np.abs(p[..., 2] - self.levels_m[0])) > 1e-6:
-            raise ValueError(f'{name}: every point must be at the service altitude '
-                             f'{self.levels_m[0]:g} m')
         return p
 
     def leg_m(self, a_m: np.ndarray, b_m: np.ndarray) -> np.ndarray:
@@ -270,13 +290,23 @@ class TransitTravel(TravelModel):
         Parameters
         ----------
         a_m, b_m : (..., 3) float
-            Leg ends [m], at the service altitude.
+            Leg ends [m], each at a flight level.
+
+        Raises
+        ------
+        ValueError
+            If a point is not at a flight level.
 
         """
         a, b = np.broadcast_arrays(self._points(a_m, 'a_m'), self._points(b_m, 'b_m'))
         shape = a.shape[:-1]
         length, _ = self._legs(a.reshape(-1, 3), b.reshape(-1, 3))
         return length.reshape(shape)
+
+    def lower_bound_m(self, a_m: np.ndarray, b_m: np.ndarray) -> np.ndarray:
+        """Return horizontal distance + the height difference scaled by speed / climb [m]."""
+        d = np.asarray(b_m, dtype=float) - np.asarray(a_m, dtype=float)
+        return np.hypot(d[..., 0], d[..., 1]) + np.abs(d[..., 2]) * self._factor
 
     def path_m(self, a_m, b_m) -> np.ndarray:
         """
@@ -285,7 +315,7 @@ class TransitTravel(TravelModel):
         Raises
         ------
         ValueError
-            If no collision-free path joins them.
+            If no collision-free path joins them, or an end is not at a flight level.
 
         """
         a = self._points(a_m, 'a_m').reshape(1, 3)
@@ -301,9 +331,8 @@ class TransitTravel(TravelModel):
         else:
             xy = np.vstack([a[:, :2], b[:, :2]])
         flat = np.column_stack([xy, np.full(len(xy), h)])
-        if j == 0:
-            return flat
-        return np.vstack([a, flat, b])
+        return np.vstack(([a] if a[0, 2] != h else []) + [flat]
+                         + ([b] if b[0, 2] != h else []))
 
 
 def _prepared(corners: np.ndarray) -> shapely.Geometry:
@@ -318,11 +347,12 @@ def travel_model(cuboids: CuboidSet, levels_m, speed_mps: float, climb_mps: floa
     """
     Return the travel model of a vehicle flying at ``levels_m`` among ``cuboids``.
 
-    :class:`StraightLineTravel` when no obstacle is within the clearance of the service
-    altitude (then none is near any higher level either, nor in any column: every leg is
-    straight), else :class:`TransitTravel`.
+    :class:`StraightLineTravel` at one level with no obstacle within the clearance of it
+    (then none is near a higher level either, nor in a column: every leg is straight), else
+    :class:`TransitTravel`.
     """
-    h0 = float(np.min(levels_m))
-    if not near_band(cuboids, h0, np.inf, clearance_m).size:
+    levels = np.asarray(levels_m, dtype=float).reshape(-1)
+    if levels.size == 1 and not near_band(cuboids, float(levels[0]), np.inf,
+                                          clearance_m).size:
         return StraightLineTravel(speed_mps)
     return TransitTravel(cuboids, levels_m, speed_mps, climb_mps, clearance_m)
