@@ -59,6 +59,7 @@ from uav_priority_planner.core.errors import MapLoadError  # noqa: E402
 from uav_priority_planner.core.geometry.visibility import PlanarVisibility  # noqa: E402
 from uav_priority_planner.core.maps import load_map  # noqa: E402
 from uav_priority_planner.core.obstacles import CuboidSet  # noqa: E402
+from uav_priority_planner.core.optimize.travel import TransitTravel  # noqa: E402
 from uav_priority_planner.core.synthetic import synthetic_downtown  # noqa: E402
 from uav_priority_planner.core.transit import grown_corners  # noqa: E402
 
@@ -66,6 +67,8 @@ from uav_priority_planner.core.transit import grown_corners  # noqa: E402
 ABU_DHABI = REPO.parent / 'shared' / 'data' / 'abudhabi_downtown_osm.geojson'
 #: Flight levels [m] and clearance [m] (the footprints grow by it + TRANSIT_MARGIN_M).
 LEVELS_M = (40.0, 60.0, 90.0, 120.0)
+#: The levels of the travel-model timing: service at the first, transit up to the ceiling.
+TRAVEL_LEVELS_M = (60.0, 90.0, 120.0)
 CLEARANCE_M = 5.0
 #: Margin of extremitypathfinder's boundary rectangle around the map [m].
 BOUNDARY_MARGIN_M = 50.0
@@ -329,6 +332,7 @@ def bench_map(name, obstacle_map, args):
           f'{"all pairs [s]":>12s} {"inf entries":>12s}')
     for h in LEVELS_M:
         print(rows[h])
+    travel_matrix(obstacle_map, bounds, corners, args)
     if args.libraries:
         print(f'\nLibraries on the union of the same polygons (parts, their exterior vertices, '
               f'holes filled); all pairs = {n_pairs} queries; budget {args.budget:g} s per '
@@ -339,6 +343,28 @@ def bench_map(name, obstacle_map, args):
         for h in LEVELS_M:
             for row in lib_rows[h]:
                 print(row)
+
+
+def travel_matrix(obstacle_map, bounds, corners, args) -> None:
+    """
+    Print the time of the planner's travel model over three levels: build and 50 x 50 matrix.
+
+    ``TransitTravel`` at levels 60, 90 and 120 m (service at 60 m, legs may climb), the
+    points free at 60 m: the matrix every optimizer asks for.
+    """
+    cuboids = obstacle_map.cuboids
+    _, filled, _ = union_rings(corners[cuboids.top_m > TRAVEL_LEVELS_M[0] - CLEARANCE_M])
+    xy = free_points(filled, bounds, args.points, args.seed)
+    points = np.column_stack([xy, np.full(len(xy), TRAVEL_LEVELS_M[0])])
+    build_s, travel = median_time(lambda: TransitTravel(cuboids, TRAVEL_LEVELS_M, 5.0, 5.0,
+                                                        CLEARANCE_M), args.repeat)
+    matrix_s, matrix = median_time(lambda: travel.matrix_m(points), args.repeat)
+    climbs = int(np.sum(matrix > travel.graphs[0].distances(xy) + 1e-9))
+    print(f'\nTransitTravel, levels {"/".join(f"{h:g}" for h in TRAVEL_LEVELS_M)} m, '
+          f'{args.points} points at {TRAVEL_LEVELS_M[0]:g} m (median of {args.repeat}): build '
+          f'{build_s:.3f} s, all-pairs matrix_m {matrix_s:.3f} s; {climbs} of '
+          f'{matrix.size} legs are longer than at 60 m alone (cannot be: must be 0), '
+          f'{int(np.sum(matrix < travel.graphs[0].distances(xy) - 1e-9))} shorter (over a block)')
 
 
 def _lib_row(header, name, edges, build_s, build_x, res, dist, pairs):

@@ -32,6 +32,10 @@ from ..transit import grown_corners, near_band
 from ..validate import finite_array, real
 
 
+#: Most round-the-corner legs a TransitTravel level remembers (then it starts afresh).
+_CACHE_LEGS = 200_000
+
+
 class TravelModel:
     """
     What the travel models share: matrices and time tables from their ``leg_m``.
@@ -204,6 +208,7 @@ class TransitTravel(TravelModel):
         # The vertical columns between two levels: a point inside one of these grown
         # footprints cannot climb or descend between them (built when first needed).
         self._columns = {}
+        self._cache = tuple({} for _ in self.levels_m)
         self.build_s = float(sum(g.build_s for g in self.graphs))
 
     def _column(self, i: int, j: int) -> shapely.Geometry:
@@ -231,15 +236,29 @@ class TransitTravel(TravelModel):
         d = np.hypot(*(b_xy - a_xy).T)
         if not len(graph.polygons_xy) or not len(d):
             return d
-        blocked = ~graph.visible(a_xy, b_xy)
-        if blocked.any():
-            ua, ia = np.unique(a_xy[blocked], axis=0, return_inverse=True)
-            ub, ib = np.unique(b_xy[blocked], axis=0, return_inverse=True)
+        blocked = np.flatnonzero(~graph.visible(a_xy, b_xy))
+        if not blocked.size:
+            return d
+        # Blocked pairs go round corners: looked up in this level's cache (the optimizers
+        # ask for the same legs again and again), the others computed together.
+        cache = self._cache[j]
+        keys = [a_xy[k].tobytes() + b_xy[k].tobytes() for k in blocked]
+        known = np.array([key in cache for key in keys])
+        if known.any():
+            d[blocked[known]] = [cache[key] for key, hit in zip(keys, known) if hit]
+        todo = blocked[~known]
+        if todo.size:
+            ua, ia = np.unique(a_xy[todo], axis=0, return_inverse=True)
+            ub, ib = np.unique(b_xy[todo], axis=0, return_inverse=True)
             ia, ib = ia.reshape(-1), ib.reshape(-1)
             if len(ua) <= len(ub):
-                d[blocked] = graph.distances(ua, ub)[ia, ib]
+                d[todo] = graph.distances(ua, ub)[ia, ib]
             else:
-                d[blocked] = graph.distances(ub, ua)[ib, ia]
+                d[todo] = graph.distances(ub, ua)[ib, ia]
+            if len(cache) + todo.size > _CACHE_LEGS:
+                cache.clear()
+            cache.update((key, float(v)) for key, v, hit in zip(keys, d[blocked], known)
+                         if not hit)
         return d
 
     def _legs(self, a: np.ndarray, b: np.ndarray) -> tuple:
