@@ -22,7 +22,7 @@ uav:
   min_altitude_m: 10.0  # floor: lowest flight altitude in the map frame [m] (take-off and landing at the station excepted)
   clearance_m: 5.0  # least distance from every obstacle, horizontally and vertically [m]
   service_levels: 2  # altitudes the UAV may serve from when altitude_m is null and altitude_rule is ceiling: the ceiling and, evenly spaced below it, down to just above every roof under the ceiling [-]
-  transit_levels: 3  # flight levels for transit, from the lowest service altitude up to the ceiling, evenly spaced [-]
+  transit_levels: 3  # flight levels for transit, from the lowest service altitude up to the ceiling, evenly spaced, when a building comes within the clearance of that altitude [-]
   speed_mps: 5.0  # constant flight speed [m/s]
   climb_mps: null  # vertical speed of climbs and descents [m/s]; null: speed_mps
   t_max_s: 2100.0  # flight time of a full battery, E_max / P_UAV [s]

@@ -8,7 +8,7 @@ import pytest
 
 from uav_priority_planner.core.config import load_config
 from uav_priority_planner.core.errors import InvalidInputError
-from uav_priority_planner.core.planning import plan_mission
+from uav_priority_planner.core.planning import plan_mission, service_altitudes
 from uav_priority_planner.core.users import GroundUser
 
 
@@ -32,7 +32,8 @@ def test_the_default_altitudes_are_just_above_the_roofs_and_the_ceiling():
     # Every box is under the ceiling: the low level clears the tallest by 5 m + 2 cm.
     low = obstacle_map.tallest_m() + 5.02
     assert plan.altitude_m == pytest.approx(low)
-    assert plan.stats['levels_m'] == pytest.approx([low, (low + 120.0) / 2.0, 120.0])
+    # Nothing comes near the low level, so no transit level is added between the two.
+    assert plan.stats['levels_m'] == pytest.approx([low, 120.0])
     served = {round(u.service_xyz_m[2], 6) for u in plan.users if u.served}
     assert served <= {round(low, 6), 120.0}
     assert all(u.served for u in plan.users)
@@ -42,6 +43,15 @@ def test_the_default_altitudes_are_just_above_the_roofs_and_the_ceiling():
     again = plan_mission(obstacle_map, users, cfg, warm_start=plan).plan
     check_plan(again, obstacle_map.cuboids, users)
     assert all(u.served for u in again.users)
+
+
+def test_automatic_levels_under_a_high_station_are_dropped():
+    obstacle_map, _ = scene()
+    cfg = load_config(None)
+    low = obstacle_map.tallest_m() + 5.02
+    assert service_altitudes(cfg, obstacle_map) == pytest.approx((low, 120.0))
+    high = load_config(None, {'station.x_m': 500.0, 'station.y_m': 500.0, 'station.z_m': 90.0})
+    assert service_altitudes(high, obstacle_map) == (120.0,)
 
 
 def test_alg6_serves_some_low_priority_users_en_route_and_is_deterministic():

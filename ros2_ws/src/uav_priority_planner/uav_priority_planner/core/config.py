@@ -104,7 +104,8 @@ class UavConfig:
                                 'below it, down to just above every roof under the ceiling '
                                 '[-]', 1, 10)
     transit_levels: int = param(3, 'flight levels for transit, from the lowest service '
-                                'altitude up to the ceiling, evenly spaced [-]', 1, 20)
+                                'altitude up to the ceiling, evenly spaced, when a building '
+                                'comes within the clearance of that altitude [-]', 1, 20)
     speed_mps: float = param(5.0, 'constant flight speed [m/s]', 0.0, 100.0, True)
     climb_mps: Optional[float] = param(None, 'vertical speed of climbs and descents [m/s]; '
                                        'null: speed_mps', 0.0, 100.0, True)

@@ -27,7 +27,7 @@ from .optimize.travel import travel_model, TravelModel
 from .plan import Plan, PlannedUser, Waypoint
 from .safety import check_path, check_plan, SafetyLimits
 from .service_area import service_area_grid, ServiceAreaStack
-from .transit import flight_levels, keep_out, service_levels
+from .transit import flight_levels, keep_out, near_band, service_levels
 from .users import GroundUser
 
 
@@ -53,8 +53,9 @@ def service_altitudes(config: Config, obstacle_map: ObstacleMap) -> tuple:
 
     ``uav.altitude_m`` if set; else by ``uav.altitude_rule``: 'ceiling': the automatic
     levels under ``uav.max_altitude_m`` (:func:`core.transit.service_levels`,
-    ``uav.service_levels`` of them); 'above_roofs': the tallest obstacle +
-    ``uav.altitude_margin_m`` (the paper's rule), which must be under the ceiling.
+    ``uav.service_levels`` of them) that are above the station by more than the clearance
+    (a station on a tall roof drops the levels under it); 'above_roofs': the tallest
+    obstacle + ``uav.altitude_margin_m`` (the paper's rule), which must be under the ceiling.
 
     Raises
     ------
@@ -66,8 +67,10 @@ def service_altitudes(config: Config, obstacle_map: ObstacleMap) -> tuple:
     if uav.altitude_m is not None:
         return (float(uav.altitude_m),)
     if uav.altitude_rule == 'ceiling':
-        return service_levels(obstacle_map.cuboids, uav.max_altitude_m, uav.min_altitude_m,
-                              uav.clearance_m, uav.service_levels)
+        levels = service_levels(obstacle_map.cuboids, uav.max_altitude_m, uav.min_altitude_m,
+                                uav.clearance_m, uav.service_levels)
+        station_z = resolve_station(config, obstacle_map)[2]
+        return tuple(h for h in levels if h > station_z + uav.clearance_m) or levels[-1:]
     altitude = obstacle_map.tallest_m() + uav.altitude_margin_m
     if altitude > uav.max_altitude_m:
         raise InvalidInputError(
@@ -133,18 +136,20 @@ def vehicle_of(config: Config, obstacle_map: ObstacleMap) -> Vehicle:
                    uav.vertical_mps)
 
 
-def travel_of(config: Config, obstacle_map: ObstacleMap, vehicle: Vehicle) -> TravelModel:
+def travel_of(config: Config, obstacle_map: ObstacleMap) -> TravelModel:
     """
     Return the travel model: straight legs, or transit among the buildings over the levels.
 
-    The levels: the service altitudes, and ``uav.transit_levels`` evenly spaced from the
-    lowest of them up to the ceiling.
+    The levels: the service altitudes and, when an obstacle comes within the clearance of
+    the lowest (something to fly around or over), ``uav.transit_levels`` evenly spaced from
+    it up to the ceiling.
     """
     uav = config.uav
     service = service_altitudes(config, obstacle_map)
-    levels = sorted(set(service) | set(flight_levels(service[0], uav.max_altitude_m,
-                                                     uav.transit_levels)))
-    return travel_model(obstacle_map.cuboids, levels, uav.speed_mps, uav.vertical_mps,
+    levels = set(service)
+    if near_band(obstacle_map.cuboids, service[0], math.inf, uav.clearance_m).size:
+        levels |= set(flight_levels(service[0], uav.max_altitude_m, uav.transit_levels))
+    return travel_model(obstacle_map.cuboids, sorted(levels), uav.speed_mps, uav.vertical_mps,
                         uav.clearance_m)
 
 
@@ -200,7 +205,7 @@ def plan_mission(obstacle_map: ObstacleMap, users: Sequence[GroundUser], config:
     if not climb.safe:
         raise InvalidInputError(f'the climb from the station to {vehicle.altitude_m:g} m is '
                                 f'unsafe: {climb.violations[0].message}; move the station')
-    travel = travel_of(config, obstacle_map, vehicle)
+    travel = travel_of(config, obstacle_map)
     los = LosIndex(obstacle_map.cuboids)
     altitudes = service_altitudes(config, obstacle_map)
     no_go = [keep_out(obstacle_map.cuboids, h, uav.clearance_m) for h in altitudes]
