@@ -40,6 +40,7 @@ import math
 import multiprocessing
 import pathlib
 import queue
+import statistics
 import sys
 import time
 
@@ -356,13 +357,21 @@ def travel_matrix(obstacle_map, bounds, corners, args) -> None:
     _, filled, _ = union_rings(corners[cuboids.top_m > TRAVEL_LEVELS_M[0] - CLEARANCE_M])
     xy = free_points(filled, bounds, args.points, args.seed)
     points = np.column_stack([xy, np.full(len(xy), TRAVEL_LEVELS_M[0])])
-    build_s, travel = median_time(lambda: TransitTravel(cuboids, TRAVEL_LEVELS_M, 5.0, 5.0,
-                                                        CLEARANCE_M), args.repeat)
-    matrix_s, matrix = median_time(lambda: travel.matrix_m(points), args.repeat)
+    builds, firsts = [], []
+    for _ in range(args.repeat):      # a fresh model each time: its leg cache starts empty
+        start = time.perf_counter()
+        travel = TransitTravel(cuboids, TRAVEL_LEVELS_M, 5.0, 5.0, CLEARANCE_M)
+        built = time.perf_counter()
+        matrix = travel.matrix_m(points)
+        builds.append(built - start)
+        firsts.append(time.perf_counter() - built)
+    build_s, matrix_s = statistics.median(builds), statistics.median(firsts)
+    again_s, _ = median_time(lambda: travel.matrix_m(points), args.repeat)
     climbs = int(np.sum(matrix > travel.graphs[0].distances(xy) + 1e-9))
     print(f'\nTransitTravel, levels {"/".join(f"{h:g}" for h in TRAVEL_LEVELS_M)} m, '
           f'{args.points} points at {TRAVEL_LEVELS_M[0]:g} m (median of {args.repeat}): build '
-          f'{build_s:.3f} s, all-pairs matrix_m {matrix_s:.3f} s; {climbs} of '
+          f'{build_s:.3f} s, all-pairs matrix_m {matrix_s:.3f} s (asked again: {again_s:.3f} s, '
+          f'from its leg cache); {climbs} of '
           f'{matrix.size} legs are longer than at 60 m alone (cannot be: must be 0), '
           f'{int(np.sum(matrix < travel.graphs[0].distances(xy) - 1e-9))} shorter (over a block)')
 

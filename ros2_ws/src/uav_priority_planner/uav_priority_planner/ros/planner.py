@@ -32,8 +32,9 @@ from ..core.planning import plan_mission
 SECTIONS = ('uav', 'station', 'link', 'service_area', 'planner')
 #: Least time between two optimization feedback messages [s].
 FEEDBACK_PERIOD_S = 0.2
-#: How long a goal waits for the first obstacle map and users [s].
-INPUT_WAIT_S = 3.0
+#: How long a goal waits for the first obstacle map and users [s] (a map of thousands of
+#: cuboids can take seconds to arrive and convert on a loaded machine).
+INPUT_WAIT_S = 10.0
 #: Period of the check for automatic replanning [s].
 REPLAN_CHECK_S = 0.25
 #: How long a goal waits for a running automatic replan to stop [s].
