@@ -56,7 +56,8 @@ def test_tiny_plan_hand_computed():
     # Heights above the ellipsoid: origin 500 m, waypoints 52.5 and 62.5 m above it.
     _, dlon_100 = small_offset_deg(100.0, 0.0, 47.0, 552.5)
     dlat_200, dlon_100_62 = small_offset_deg(100.0, 200.0, 47.0, 562.5)
-    # (command, current, param1..4, x, y, z); frame 6 and autocontinue 1 throughout.
+    # (command, current, param1..4, x, y, z); frame 6 (the speed change 2: no position) and
+    # autocontinue 1 throughout.
     expected = [
         (22, 1, 0.0, 0.0, 0.0, nan, lat0, lon0, 50.0),
         (178, 0, 1.0, 12.5, -1.0, 0.0, 0, 0, 0.0),
@@ -69,7 +70,8 @@ def test_tiny_plan_hand_computed():
     for seq, (item, row) in enumerate(zip(items, expected)):
         command, current, p1, p2, p3, p4, x, y, z = row
         assert item.seq == seq
-        assert item.frame == 6 and item.autocontinue == 1 and item.mission_type == 0
+        assert item.frame == (2 if command == 178 else 6)
+        assert item.autocontinue == 1 and item.mission_type == 0
         assert (item.command, item.current) == (command, current)
         assert all(same(a, b) for a, b in zip(
             (item.param1, item.param2, item.param3, item.param4), (p1, p2, p3, p4)))
@@ -276,7 +278,7 @@ def test_amsl_frame_adds_the_origin_altitude():
     origin = GeodeticOrigin(47.0, 8.0, 123.25)
     plan = make_plan(tiny_plan().waypoints, origin=origin)
     items = mission_items_from_plan(plan, frame=mission.MAV_FRAME_GLOBAL_INT)
-    assert {i.frame for i in items} == {5}
+    assert {i.frame for i in items if i.command != 178} == {5}   # the speed change: frame 2
     # z + 123.25: takeoff to 52.5, speed (no altitude), waypoints 52.5, 52.5, 62.5, land at the
     # station's 2.5 m.
     assert [i.z for i in items] == [175.75, 0.0, 175.75, 175.75, 185.75, 125.75]

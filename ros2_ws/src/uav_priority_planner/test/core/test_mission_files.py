@@ -135,7 +135,7 @@ def test_px4_wpl_hand_written():
         'QGC WPL 110',
         '0\t1\t0\t16\t0\t0\t0\t0\t47.0\t8.0\t502.5\t1',
         '1\t0\t3\t22\t0.0\t0.0\t0.0\tnan\t47.0000000\t8.0000000\t50.0\t1',
-        '2\t0\t3\t178\t1.0\t12.5\t-1.0\t0.0\t0.0000000\t0.0000000\t0.0\t1',
+        '2\t0\t2\t178\t1.0\t12.5\t-1.0\t0.0\t0.0000000\t0.0000000\t0.0\t1',
         '3\t0\t3\t16\t0.0\t3.0\t0.0\tnan\t47.0000000\t8.0000000\t50.0\t1',
         '4\t0\t3\t16\t0.0\t3.0\t0.0\tnan\t47.0000000\t8.0013147\t50.0\t1',
         '5\t0\t3\t16\t0.0\t3.0\t0.0\tnan\t47.0017989\t8.0013147\t60.0\t1',
@@ -164,7 +164,8 @@ def test_px4_plan_items_and_home():
     assert m['plannedHomePosition'] == [47.0, 8.0, 502.5]
     assert [r['command'] for r in m['items']] == [22, 178, 16, 16, 16, 21]
     assert [r['doJumpId'] for r in m['items']] == [1, 2, 3, 4, 5, 6]
-    assert {r['frame'] for r in m['items']} == {3}
+    # The positioned items in frame 3, the speed change in 2 (MAV_FRAME_MISSION).
+    assert [r['frame'] for r in m['items']] == [3, 2, 3, 3, 3, 3]
     assert m['items'][0]['params'] == [0.0, 0.0, 0.0, None, 47.0, 8.0, 50.0]
     assert m['items'][4]['params'] == [0.0, 2.0, 0.0, None, 47.0017989, 8.0013147, 60.0]
     assert all(r['autoContinue'] is True and r['type'] == 'SimpleItem' for r in m['items'])
@@ -177,7 +178,8 @@ def test_ardupilot_plan_has_no_home_item():
     assert m['firmwareType'] == 3
     assert m['plannedHomePosition'] == [47.0, 8.0, 502.5]
     assert [r['command'] for r in m['items']] == [22, 178, 16, 16, 16, 21]
-    assert m['globalPlanAltitudeMode'] == 2 and {r['frame'] for r in m['items']} == {0}
+    assert m['globalPlanAltitudeMode'] == 2
+    assert [r['frame'] for r in m['items']] == [0, 2, 0, 0, 0, 0]
     # z + origin altitude 500 m.
     assert [r['params'][6] for r in m['items']] == [552.5, 0.0, 552.5, 552.5, 562.5, 502.5]
     back = from_qgc_plan(data)

@@ -9,12 +9,14 @@ QGroundControl files. The mission is a pure function of the plan and a vehicle p
     -          0      home: NAV_WAYPOINT at the station, MAV_FRAME_GLOBAL_INT, the station's
                       AMSL altitude, params 0 (ArduPilot overwrites item 0 with its home)
     0          1      NAV_TAKEOFF at the station to the first airborne waypoint's altitude
-    1          2      DO_CHANGE_SPEED to the plan's ground speed
+    1          2      DO_CHANGE_SPEED to the plan's ground speed, in MAV_FRAME_MISSION (not
+                      a position: PX4 refuses a DO_ command in a global frame with
+                      MAV_MISSION_UNSUPPORTED; QGroundControl writes it in this frame)
     2..        3..    one NAV_WAYPOINT per airborne plan waypoint (all but the first and
                       last; the plan's return leg to the station is the last of them)
     n - 1      n - 1  NAV_LAND at the station, or NAV_RETURN_TO_LAUNCH (``end='rtl'``)
 
-Every item but the ArduPilot home uses the one frame of the mission:
+Every positioned item but the ArduPilot home uses the one frame of the mission:
 
 - MAV_FRAME_GLOBAL_RELATIVE_ALT_INT (the default): z = waypoint z - station z, the height
   above the station, which is where the vehicle arms (its home).
@@ -365,8 +367,8 @@ def mission_items_from_plan(plan: Plan, acceptance_radius_m: float = 2.0, *,
                      st_lat, st_lon, station_amsl_m))
     rows += [
         (frame, MAV_CMD_NAV_TAKEOFF, 0.0, 0.0, 0.0, math.nan, st_lat, st_lon, alt[1]),
-        (frame, MAV_CMD_DO_CHANGE_SPEED, float(SPEED_TYPE_GROUNDSPEED), float(speed), -1.0,
-         0.0, 0, 0, 0.0),
+        (MAV_FRAME_MISSION, MAV_CMD_DO_CHANGE_SPEED, float(SPEED_TYPE_GROUNDSPEED),
+         float(speed), -1.0, 0.0, 0, 0, 0.0),
     ]
     for index in range(1, len(waypoints) - 1):
         rows.append((frame, MAV_CMD_NAV_WAYPOINT, holds[index], float(acceptance_radius_m),
