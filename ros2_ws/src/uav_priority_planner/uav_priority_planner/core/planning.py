@@ -136,16 +136,15 @@ def vehicle_of(config: Config, obstacle_map: ObstacleMap) -> Vehicle:
                    uav.vertical_mps)
 
 
-def travel_of(config: Config, obstacle_map: ObstacleMap) -> TravelModel:
+def travel_of(config: Config, obstacle_map: ObstacleMap, service: tuple) -> TravelModel:
     """
     Return the travel model: straight legs, or transit among the buildings over the levels.
 
-    The levels: the service altitudes and, when an obstacle comes within the clearance of
-    the lowest (something to fly around or over), ``uav.transit_levels`` evenly spaced from
-    it up to the ceiling.
+    The levels: the service altitudes ``service`` (:func:`service_altitudes`, increasing)
+    and, when an obstacle comes within the clearance of the lowest (something to fly around
+    or over), ``uav.transit_levels`` evenly spaced from it up to the ceiling.
     """
     uav = config.uav
-    service = service_altitudes(config, obstacle_map)
     levels = set(service)
     if near_band(obstacle_map.cuboids, service[0], math.inf, uav.clearance_m).size:
         levels |= set(flight_levels(service[0], uav.max_altitude_m, uav.transit_levels))
@@ -205,9 +204,9 @@ def plan_mission(obstacle_map: ObstacleMap, users: Sequence[GroundUser], config:
     if not climb.safe:
         raise InvalidInputError(f'the climb from the station to {vehicle.altitude_m:g} m is '
                                 f'unsafe: {climb.violations[0].message}; move the station')
-    travel = travel_of(config, obstacle_map)
-    los = LosIndex(obstacle_map.cuboids)
     altitudes = service_altitudes(config, obstacle_map)
+    travel = travel_of(config, obstacle_map, altitudes)
+    los = LosIndex(obstacle_map.cuboids)
     no_go = [keep_out(obstacle_map.cuboids, h, uav.clearance_m) for h in altitudes]
     areas = []
     for i, user in enumerate(users):

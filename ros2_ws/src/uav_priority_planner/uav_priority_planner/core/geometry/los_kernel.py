@@ -168,6 +168,30 @@ def build_grid(center_xy_m: np.ndarray, cos: np.ndarray, sin: np.ndarray, half_m
 
 
 @numba.njit(cache=True, inline='always')
+def walk_rows(gy0, dgy, e, ny):
+    """
+    Return the grid rows a walk from row coordinate gy0 by dgy visits, in walking order.
+
+    (first row, last row, step +1 or -1, where the walk enters and leaves a row relative to
+    its lower edge): within ``e`` cell widths of each row, on the side the walk comes from,
+    clamped to the ny rows. The transit graph's walk (:mod:`.visibility`) uses it too.
+    """
+    if dgy >= 0.0:
+        r_a = math.floor(gy0 - e)
+        r_b = math.floor(gy0 + dgy + e)
+        r_step = 1
+        y_in = -e
+        y_out = 1.0 + e
+    else:
+        r_a = math.floor(gy0 + e)
+        r_b = math.floor(gy0 + dgy - e)
+        r_step = -1
+        y_in = 1.0 + e
+        y_out = -e
+    return min(max(r_a, 0), ny - 1), min(max(r_b, 0), ny - 1), r_step, y_in, y_out
+
+
+@numba.njit(cache=True, inline='always')
 def clip_interval(p, d, lo, hi, t_lo, t_hi):
     """
     Intersect [t_lo, t_hi] with {t : lo <= p + t d <= hi}, as ``los._clip_slab``.
@@ -243,20 +267,7 @@ def _blocked_range(a, b, cub, bounds, ox, oy, cell, nx, ny, cell_start, cell_ite
         dzw = max(az + s_hi * dz - z0, 0.0)
         # Rows in walking order, and where the walk enters and leaves a row, relative to its
         # lower edge (within e of it, on the side the walk comes from).
-        if dgy >= 0.0:
-            r_a = math.floor(gy0 - e)
-            r_b = math.floor(gy0 + dgy + e)
-            r_step = 1
-            y_in = -e
-            y_out = 1.0 + e
-        else:
-            r_a = math.floor(gy0 + e)
-            r_b = math.floor(gy0 + dgy - e)
-            r_step = -1
-            y_in = 1.0 + e
-            y_out = -e
-        r_a = min(max(r_a, 0), ny - 1)
-        r_b = min(max(r_b, 0), ny - 1)
+        r_a, r_b, r_step, y_in, y_out = walk_rows(gy0, dgy, e, ny)
         # The same for the columns of a row.
         if dgx >= 0.0:
             c_step = 1

@@ -44,7 +44,7 @@ import numpy as np
 from scipy.sparse import csr_matrix
 from scipy.sparse.csgraph import dijkstra
 
-from .los_kernel import clip_interval
+from .los_kernel import clip_interval, walk_rows
 from ..errors import InvalidInputError
 
 #: Depth [m] a segment must reach inside a polygon to cross its open interior (and a point
@@ -127,20 +127,7 @@ def _blocked(ax, ay, bx, by, tab, tol, bounds, ox, oy, inv, nx, ny, cell_start, 
     gy0 = (ay + s_lo * dy - oy) * inv
     dgx = (ax + s_hi * dx - ox) * inv - gx0
     dgy = (ay + s_hi * dy - oy) * inv - gy0
-    if dgy >= 0.0:
-        r_a = math.floor(gy0 - e)
-        r_b = math.floor(gy0 + dgy + e)
-        r_step = 1
-        y_in = -e
-        y_out = 1.0 + e
-    else:
-        r_a = math.floor(gy0 + e)
-        r_b = math.floor(gy0 + dgy - e)
-        r_step = -1
-        y_in = 1.0 + e
-        y_out = -e
-    r_a = min(max(r_a, 0), ny - 1)
-    r_b = min(max(r_b, 0), ny - 1)
+    r_a, r_b, r_step, y_in, y_out = walk_rows(gy0, dgy, e, ny)
     inv_dgy = 1.0 / dgy if dgy != 0.0 else 0.0
     for k in range((r_b - r_a) * r_step + 1):
         iy = r_a + k * r_step
