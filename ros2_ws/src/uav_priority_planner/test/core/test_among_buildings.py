@@ -33,6 +33,8 @@ from uav_priority_planner.core.synthetic import synthetic_downtown
 ABU_DHABI = abu_dhabi_path()
 #: Each plan's optimizer bound [s]: enough for these sizes, short for the suite.
 TIME_LIMIT_S = 6.0
+#: Algorithm 6 iterations of the straight-leg reproductions (deterministic, a few seconds).
+STRAIGHT_ITERATIONS = 50
 
 
 def _config(obstacle_map, seed):
@@ -42,7 +44,15 @@ def _config(obstacle_map, seed):
 
 
 def straight_plan(obstacle_map, users, config):
-    """Plan the way the planner did before the ceiling: no clearance, straight legs."""
+    """
+    Plan the way the planner did before the ceiling: no clearance, straight legs.
+
+    Algorithm 6 with a fixed iteration count and no binding time limit, so that the plan
+    (and so which legs cross a tower) is the same on a loaded machine: the anytime default
+    under a time limit found a plan whose legs all missed the tower on one run of the CI.
+    """
+    config = dataclasses.replace(config, planner=dataclasses.replace(
+        config.planner, method='alg6', iterations=STRAIGHT_ITERATIONS, time_limit_s=600.0))
     vehicle = vehicle_of(config, obstacle_map)
     los = LosIndex(obstacle_map.cuboids)
     areas = [service_area_grid(u, config.link, vehicle.altitude_m,
