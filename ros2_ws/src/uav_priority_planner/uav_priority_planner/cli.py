@@ -254,9 +254,8 @@ def _cmd_upload(ns) -> int:
     from .mavlink.upload import upload_mission, UploadConfig
     plan = _read_safe_plan(ns)
     items = mission_items_from_plan(plan, ns.acceptance_radius_m, profile=ns.profile)
-    # ArduPilot replaces item 0 (home) with its own home position: not compared.
-    params = UploadConfig(ignore_home=ns.profile == 'ardupilot',
-                          signing_key=ns.signing_key or '')
+    # The profile says what the vehicle keeps of each item (ArduPilot: its own home at 0).
+    params = UploadConfig(profile=ns.profile, signing_key=ns.signing_key or '')
     result = upload_mission(ns.url, items, timeout_s=ns.timeout_s, params=params)
     if not result.success:
         print(f'uav-planner upload: failed ({result.error}): {result.message}', file=sys.stderr)

@@ -5,6 +5,7 @@ Every socket is on 127.0.0.1 at a free port. Times are asserted only as generous
 of "fails within the configured bound" (and lower bounds that the protocol guarantees).
 """
 
+import dataclasses
 import math
 import os
 from pathlib import Path
@@ -19,7 +20,7 @@ from uav_priority_planner.core.config import LinkConfig
 from uav_priority_planner.core.errors import InvalidInputError
 from uav_priority_planner.core.frames import GeodeticOrigin
 from uav_priority_planner.core.mission import (
-    items_from_dicts, items_to_dicts, mission_items_from_plan, MissionItem)
+    held_by_ardupilot, items_from_dicts, items_to_dicts, mission_items_from_plan, MissionItem)
 from uav_priority_planner.core.plan import Plan, PlannedUser, Waypoint
 from uav_priority_planner.mavlink.fault_proxy import FaultProxy
 from uav_priority_planner.mavlink.sim_vehicle import (free_udp_port, held_items, run_vehicle,
@@ -211,7 +212,7 @@ def test_bad_url(url):
 def test_default_parameters_are_qgroundcontrols():
     params = UploadConfig()
     assert (params.step_timeout_s, params.item_timeout_s, params.max_retries) == (1.5, 0.25, 5)
-    assert params.verify and not params.ignore_home and params.signing_key == ''
+    assert params.verify and params.profile == '' and params.signing_key == ''
     assert UploadConfig(signing_key=KEY).key_bytes() == bytes([0x42] * 32)
 
 
@@ -221,7 +222,7 @@ def test_default_parameters_are_qgroundcontrols():
     ({'heartbeat_timeout_s': math.inf}, 'heartbeat_timeout_s'),
     ({'max_retries': -1}, 'max_retries'), ({'max_retries': 2.0}, 'max_retries'),
     ({'max_retries': True}, 'max_retries'), ({'verify': 1}, 'verify'),
-    ({'ignore_home': 'no'}, 'ignore_home'), ({'signing_key': 'abc'}, 'signing_key'),
+    ({'profile': 'apm'}, 'profile'), ({'signing_key': 'abc'}, 'signing_key'),
     ({'signing_key': 'g' * 64}, 'signing_key'), ({'signing_key': b'\x00' * 32}, 'signing_key'),
 ])
 def test_invalid_parameters_are_named(kwargs, field):
@@ -287,9 +288,40 @@ def test_first_mismatch_tolerances():
     for change, expected in cases:
         got = first_mismatch(sent, [_item(**change), sent[1]])
         assert got.startswith(expected), (change, got)
-        assert first_mismatch(sent, [_item(**change), sent[1]], ignore_home=True) == ''
+        ardupilot = [_item(**change), held_by_ardupilot(sent[1])]
+        assert first_mismatch(sent, ardupilot, profile='ardupilot') == ''
     later = first_mismatch(sent, [sent[0], _item(seq=1, current=0, command=21, x=5)])
     assert later.startswith('item 1 field x')
+    # An ArduPilot that handed back every field as sent would hold a different mission.
+    assert first_mismatch(sent, sent, profile='ardupilot') == ''  # kept as sent: fine too
+    held = held_by_ardupilot(sent[1])
+    got = first_mismatch(sent, [sent[0], dataclasses.replace(held, param4=-1.0)],
+                         profile='ardupilot')
+    assert got == 'item 1 field param4: sent, as ArduPilot keeps it, 1.0, the vehicle holds -1.0'
+
+
+def test_what_ardupilot_keeps_of_each_command():
+    # By hand from AP_Mission.cpp (mavlink_int_to_mission_cmd, mission_cmd_to_mavlink_int).
+    waypoint = held_by_ardupilot(_item(seq=3, current=0, param1=7.9, z=61.509))
+    assert (waypoint.frame, waypoint.param1, waypoint.param2, waypoint.param4) == (3, 7.0,
+                                                                                    0.0, 0.0)
+    assert (waypoint.x, waypoint.y, waypoint.z) == (601716000, 249443000,
+                                                    pytest.approx(61.50, abs=1e-5))
+    assert held_by_ardupilot(_item(frame=5, z=-0.015)).frame == 0
+    assert held_by_ardupilot(_item(z=-0.015)).z == pytest.approx(-0.01, abs=1e-6)
+    land = held_by_ardupilot(_item(command=21, param1=0.0, param4=math.nan))
+    assert (land.param1, land.param4) == (0.0, 1.0)
+    assert held_by_ardupilot(_item(command=21, param4=-30.0)).param4 == -1.0
+    speed = held_by_ardupilot(_item(command=178, frame=2, param1=1.0, param2=8.25,
+                                    param3=-1.0, param4=0.0, x=0, y=0, z=0.0))
+    assert (speed.frame, speed.param1, speed.param2, speed.param3, speed.param4) == (
+        0, 1.0, 8.25, -1.0, 0.0)
+    rtl = held_by_ardupilot(_item(command=20, param4=0.0, z=30.0))
+    assert (rtl.frame, rtl.x, rtl.y, rtl.z) == (0, 0, 0, 0.0)
+    takeoff = held_by_ardupilot(_item(command=22, param1=15.0, autocontinue=0))
+    assert (takeoff.param1, takeoff.param4, takeoff.autocontinue) == (15.0, 0.0, 1)
+    other = _item(command=183, frame=2, param1=9.0)
+    assert held_by_ardupilot(other) is other
 
 
 class FakeVehicle(threading.Thread):
@@ -304,7 +336,9 @@ class FakeVehicle(threading.Thread):
     'nack_once' (answers the first item 2 with MAV_MISSION_INVALID_SEQUENCE and asks for it
     again); 'nack_always' (every item); 'no_ack' (holds the mission, never sends the final
     ACK); 'corrupt' (holds item 5 with x + 5); 'no_download' (ignores MISSION_REQUEST_LIST);
-    'double_request' (every request sent twice).
+    'double_request' (every request sent twice); 'booting' (answers the first two
+    MISSION_COUNTs with MAV_MISSION_NO_SPACE, as a booting ArduPilot does, then accepts);
+    'full' (answers every MISSION_COUNT with MAV_MISSION_NO_SPACE).
     """
 
     def __init__(self, behaviour: str, signing_key: str = '') -> None:
@@ -348,6 +382,10 @@ class FakeVehicle(threading.Thread):
                     self.counts += 1
                     if self.behaviour == 'silent' or (self.behaviour == 'late_legacy'
                                                       and self.counts <= 2):
+                        continue
+                    if self.behaviour == 'full' or (self.behaviour == 'booting'
+                                                    and self.counts <= 2):
+                        self._ack(mavlink.MAV_MISSION_NO_SPACE)
                         continue
                     count = msg.count
                     self.received = {}
@@ -449,6 +487,20 @@ def test_error_ack_names_the_result_and_its_meaning():
     assert result.mission_result == 'MAV_MISSION_NO_SPACE'
     assert 'MAV_MISSION_NO_SPACE (Mission items exceed storage space)' in result.message
     assert result.items_sent == 1
+
+
+def test_a_booting_vehicle_is_waited_for():
+    fake, items, result = run_fake('booting')
+    assert result.success and result.verified, result
+    assert fake.counts == 3
+    assert _held_equals(fake, items)
+
+
+def test_a_vehicle_without_space_is_rejected_after_the_retries():
+    fake, _, result = run_fake('full')
+    assert (result.success, result.error) == (False, 'rejected')
+    assert result.mission_result == 'MAV_MISSION_NO_SPACE' and result.items_sent == 0
+    assert fake.counts == FAST.max_retries + 1
 
 
 def test_invalid_sequence_is_recovered():

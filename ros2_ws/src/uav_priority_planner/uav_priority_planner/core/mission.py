@@ -401,6 +401,72 @@ def home_position(plan: Plan) -> HomePosition:
     return HomePosition.from_item(mission_items_from_plan(plan, profile='ardupilot')[0])
 
 
+#: Commands ArduPilot stores with a position (AP_Mission::stored_in_location, of ours).
+_ARDUPILOT_LOCATED = (MAV_CMD_NAV_WAYPOINT, MAV_CMD_NAV_LAND, MAV_CMD_NAV_TAKEOFF)
+#: MAV_FRAMEs ArduPilot keeps as "relative to home" (relative_alt = 1).
+_RELATIVE_FRAMES = (MAV_FRAME_GLOBAL_RELATIVE_ALT, MAV_FRAME_GLOBAL_RELATIVE_ALT_INT)
+
+
+def _stored_uint(value: float, bits: int) -> float:
+    """Return a float param as ArduPilot keeps it in an unsigned integer (C cast: truncated)."""
+    if math.isnan(value) or value <= 0.0:
+        return 0.0
+    return float(min(int(value), (1 << bits) - 1))
+
+
+def held_by_ardupilot(item: MissionItem) -> MissionItem:
+    """
+    Return ``item`` as ArduCopter keeps it and hands it back in a mission download.
+
+    ArduPilot stores each item in a packed 15-byte ``AP_Mission::Mission_Command`` and
+    rebuilds the MISSION_ITEM_INT from it (``mavlink_int_to_mission_cmd`` and
+    ``mission_cmd_to_mavlink_int`` in libraries/AP_Mission/AP_Mission.cpp of the ArduPilot
+    source in ../shared/sitl). For the commands of our missions that means:
+
+    - a positioned command (NAV_WAYPOINT, NAV_TAKEOFF, NAV_LAND) keeps x and y; z is kept
+      in whole centimetres, truncated (``int32(z * 100)``, handed back as ``alt * 0.01``);
+      the frame comes back as MAV_FRAME_GLOBAL_RELATIVE_ALT (3) for a relative one, else
+      MAV_FRAME_GLOBAL (0), the non-INT twins;
+    - NAV_WAYPOINT keeps only param1, the hold, in a uint16 (whole seconds): the acceptance
+      radius (param2) is dropped (ArduCopter uses its WPNAV_RADIUS parameter), param3 and
+      param4 come back 0;
+    - NAV_TAKEOFF keeps param1 (uint16), NAV_LAND param1 (uint16) and the sign of param4
+      (handed back as -1 or 1; NaN counts as not negative);
+    - DO_CHANGE_SPEED keeps param1 (uint8), param2 and param3 (floats); RETURN_TO_LAUNCH
+      nothing; both come back in frame 0 with x = y = 0 and z = 0;
+    - every item comes back with autocontinue 1 and param4 0 unless said otherwise.
+
+    Other commands are returned unchanged (our missions do not use them).
+
+    Parameters
+    ----------
+    item
+        An item as sent.
+
+    """
+    command = item.command
+    if command not in _ARDUPILOT_LOCATED + (MAV_CMD_DO_CHANGE_SPEED,
+                                            MAV_CMD_NAV_RETURN_TO_LAUNCH):
+        return item
+    params = [0.0, 0.0, 0.0, 0.0]
+    if command in _ARDUPILOT_LOCATED:
+        params[0] = _stored_uint(item.param1, 16)
+    if command == MAV_CMD_NAV_LAND:
+        params[3] = -1.0 if item.param4 < 0.0 else 1.0
+    if command == MAV_CMD_DO_CHANGE_SPEED:
+        params[:3] = [_stored_uint(item.param1, 8), item.param2, item.param3]
+    if command in _ARDUPILOT_LOCATED:
+        frame = (MAV_FRAME_GLOBAL_RELATIVE_ALT if item.frame in _RELATIVE_FRAMES
+                 else MAV_FRAME_GLOBAL)
+        alt_cm = int(np.float32(item.z) * np.float32(100.0))
+        x, y, z = item.x, item.y, float(np.float32(alt_cm) * np.float32(0.01))
+    else:
+        frame, x, y, z = MAV_FRAME_GLOBAL, 0, 0, 0.0
+    return MissionItem(seq=item.seq, frame=frame, command=command, current=item.current,
+                       autocontinue=1, param1=params[0], param2=params[1], param3=params[2],
+                       param4=params[3], x=x, y=y, z=z, mission_type=item.mission_type)
+
+
 def items_to_dicts(items: Iterable[MissionItem]) -> list[dict]:
     """
     Return the items as JSON-ready dicts, one per item, keys as the MissionItem fields.

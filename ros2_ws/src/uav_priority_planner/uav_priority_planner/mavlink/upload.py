@@ -40,8 +40,8 @@ import time
 from typing import Callable, Iterator, Optional, Sequence
 
 from ..core.errors import InvalidInputError
-from ..core.mission import MissionItem
-from ..core.validate import boolean, integer, real
+from ..core.mission import held_by_ardupilot, MissionItem, PROFILES
+from ..core.validate import boolean, choice, integer, real
 
 #: Our MAVLink system and component ids (a ground station: MAV_COMP_ID_MISSIONPLANNER).
 GCS_SYSTEM_ID = 255
@@ -83,9 +83,10 @@ class UploadConfig:
     download. ``max_retries`` is how often a step is repeated after its timeout (and how many
     MAV_MISSION_INVALID_SEQUENCE answers an upload survives). ``heartbeat_timeout_s`` [s]
     bounds the wait for the vehicle's first heartbeat. ``verify``: download the mission after
-    an accepted upload and succeed only if it matches. ``ignore_home``: item 0 is a home
-    position that the vehicle replaces with its own (ArduPilot), so its content is not
-    compared. ``signing_key``: '' (no signing) or 64 hex digits, the 32-byte MAVLink 2
+    an accepted upload and succeed only if it matches. ``profile``: what the vehicle keeps of
+    each item, for that comparison: '' or 'px4' (every field as sent: PX4, MAVSDK) or
+    'ardupilot' (item 0 is a home position that the vehicle replaces with its own, not
+    compared; the others as ArduPilot stores them, :func:`.held_by_ardupilot`). ``signing_key``: '' (no signing) or 64 hex digits, the 32-byte MAVLink 2
     signing key; then our messages are signed and only correctly signed ones are accepted.
 
     Raises
@@ -100,7 +101,7 @@ class UploadConfig:
     max_retries: int = 5
     heartbeat_timeout_s: float = 3.0
     verify: bool = True
-    ignore_home: bool = False
+    profile: str = ''
     signing_key: str = ''
 
     def __post_init__(self) -> None:
@@ -110,8 +111,8 @@ class UploadConfig:
                                       hi=3600.0, lo_open=True, unit='s'))
         setattr_(self, 'max_retries', integer(self.max_retries, 'UploadConfig.max_retries',
                                               lo=0, hi=100))
-        for name in ('verify', 'ignore_home'):
-            setattr_(self, name, boolean(getattr(self, name), f'UploadConfig.{name}'))
+        setattr_(self, 'verify', boolean(self.verify, 'UploadConfig.verify'))
+        choice(self.profile, 'UploadConfig.profile', ('',) + PROFILES)
         key = self.signing_key
         if not isinstance(key, str) or (key and not re.fullmatch(r'[0-9a-fA-F]{64}', key)):
             shown = f'{len(key)} characters' if isinstance(key, str) else repr(key)
@@ -249,9 +250,9 @@ def _float32(value: float) -> float:
 
 
 def first_mismatch(sent: Sequence[MissionItem], held: Sequence[MissionItem],
-                   ignore_home: bool = False) -> str:
+                   profile: str = '') -> str:
     """
-    Return '' if ``held`` is ``sent`` within tolerance, else what differs first.
+    Return '' if ``held`` is what the vehicle keeps of ``sent``, else the first difference.
 
     Equal means: as many items; seq, command, autocontinue and mission_type equal; frame equal
     or its _INT twin; x and y within :data:`LATLON_TOLERANCE_DEGE7`; z within
@@ -264,34 +265,49 @@ def first_mismatch(sent: Sequence[MissionItem], held: Sequence[MissionItem],
         The mission uploaded.
     held
         The mission downloaded from the vehicle.
-    ignore_home
-        Do not compare item 0 (a home position the vehicle replaces, as ArduPilot does).
+    profile
+        '' or 'px4': the vehicle keeps every item as sent. 'ardupilot': item 0 is the home
+        position the vehicle replaces (not compared), and every other item must be as sent
+        or as ArduPilot's mission storage keeps it (:func:`.held_by_ardupilot`); the
+        message names the difference from the latter.
 
     """
     if len(sent) != len(held):
         return f'the vehicle holds {len(held)} items, {len(sent)} were sent'
+    ardupilot = profile == 'ardupilot'
     for index, (want, got) in enumerate(zip(sent, held)):
-        if ignore_home and index == 0:
+        if ardupilot and index == 0:
             continue
-        for name in _EXACT_FIELDS:
-            a, b = getattr(want, name), getattr(got, name)
-            if name == 'frame':
-                a, b = _FRAME_TWINS.get(a, a), _FRAME_TWINS.get(b, b)
-            if a != b:
-                return (f'item {index} field {name}: sent {getattr(want, name)}, the vehicle '
-                        f'holds {getattr(got, name)}')
-        for name in ('x', 'y'):
-            a, b = getattr(want, name), getattr(got, name)
-            if abs(a - b) > LATLON_TOLERANCE_DEGE7:
-                return (f'item {index} field {name}: sent {a}, the vehicle holds {b} '
-                        f'(tolerance {LATLON_TOLERANCE_DEGE7} degE7)')
-        if not abs(want.z - got.z) <= ALTITUDE_TOLERANCE_M + _ALTITUDE_REL_TOL * abs(want.z):
-            return (f'item {index} field z: sent {want.z!r} m, the vehicle holds {got.z!r} m '
-                    f'(tolerance {ALTITUDE_TOLERANCE_M} m)')
-        for name in _PARAM_FIELDS:
-            a, b = _float32(getattr(want, name)), _float32(getattr(got, name))
-            if not (a == b or (math.isnan(a) and math.isnan(b))):
-                return f'item {index} field {name}: sent {a!r}, the vehicle holds {b!r}'
+        differs = _item_mismatch(index, want, got, 'sent')
+        if differs and ardupilot:
+            differs = _item_mismatch(index, held_by_ardupilot(want), got,
+                                     'sent, as ArduPilot keeps it,')
+        if differs:
+            return differs
+    return ''
+
+
+def _item_mismatch(index: int, want: MissionItem, got: MissionItem, expected: str) -> str:
+    """Return '' if ``got`` is ``want`` within tolerance, else its first difference."""
+    for name in _EXACT_FIELDS:
+        a, b = getattr(want, name), getattr(got, name)
+        if name == 'frame':
+            a, b = _FRAME_TWINS.get(a, a), _FRAME_TWINS.get(b, b)
+        if a != b:
+            return (f'item {index} field {name}: {expected} {getattr(want, name)}, the vehicle '
+                    f'holds {getattr(got, name)}')
+    for name in ('x', 'y'):
+        a, b = getattr(want, name), getattr(got, name)
+        if abs(a - b) > LATLON_TOLERANCE_DEGE7:
+            return (f'item {index} field {name}: {expected} {a}, the vehicle holds {b} '
+                    f'(tolerance {LATLON_TOLERANCE_DEGE7} degE7)')
+    if not abs(want.z - got.z) <= ALTITUDE_TOLERANCE_M + _ALTITUDE_REL_TOL * abs(want.z):
+        return (f'item {index} field z: {expected} {want.z!r} m, the vehicle holds {got.z!r} m '
+                f'(tolerance {ALTITUDE_TOLERANCE_M} m)')
+    for name in _PARAM_FIELDS:
+        a, b = _float32(getattr(want, name)), _float32(getattr(got, name))
+        if not (a == b or (math.isnan(a) and math.isnan(b))):
+            return f'item {index} field {name}: {expected} {a!r}, the vehicle holds {b!r}'
     return ''
 
 
@@ -543,7 +559,7 @@ def upload_mission(url: str, items: Sequence[MissionItem], timeout_s: float = 30
     def body(link: _Link, start: float) -> UploadResult:
         if on_progress is not None:
             link.report = on_progress
-        acked = _upload(link, items, sent)
+        acked = _upload_when_ready(link, items, sent)
         n = len(items)
         how = (f'accepted by {link.vehicle}' if acked
                else f'sent to {link.vehicle} (its MISSION_ACK did not come)')
@@ -554,7 +570,7 @@ def upload_mission(url: str, items: Sequence[MissionItem], timeout_s: float = 30
         except _Failure as failure:
             raise _Failure('verify_failed', f'not verified: mission of {n} items {how}, but '
                            f'downloading it back failed: {failure.message}') from None
-        mismatch = first_mismatch(items, held, params.ignore_home)
+        mismatch = first_mismatch(items, held, params.profile)
         if mismatch:
             raise _Failure('verify_failed', f'verification failed: mission of {n} items {how}, '
                            f'but the download differs: {mismatch}')
@@ -564,6 +580,30 @@ def upload_mission(url: str, items: Sequence[MissionItem], timeout_s: float = 30
     if on_progress is not None:
         on_progress('connecting', 0, len(items))
     return _run(url, params, timeout_s, body, make, stop_requested)
+
+
+def _upload_when_ready(link: _Link, items: list, sent: set) -> bool:
+    """
+    Run :func:`_upload`; while the vehicle answers MAV_MISSION_NO_SPACE before any item, retry.
+
+    ArduPilot answers the MISSION_COUNT of a vehicle that is still booting with
+    MAV_MISSION_NO_SPACE (its mission storage holds no items until it is initialized), so
+    that answer, before any item was requested, is retried after ``step_timeout_s``, at most
+    ``max_retries`` times and within the call's bound; a real lack of space then ends the
+    call with the same 'rejected' result.
+    """
+    params = link.params
+    retries = 0
+    while True:
+        try:
+            return _upload(link, items, sent)
+        except _Failure as failure:
+            if (failure.mission_result != 'MAV_MISSION_NO_SPACE' or sent
+                    or retries == params.max_retries
+                    or time.monotonic() + params.step_timeout_s >= link.deadline):
+                raise
+        retries += 1
+        link.wait([], time.monotonic() + params.step_timeout_s)  # heartbeats go on
 
 
 def _upload(link: _Link, items: list, sent: set) -> bool:

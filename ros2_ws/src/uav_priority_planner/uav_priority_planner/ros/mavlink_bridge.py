@@ -225,7 +225,7 @@ class MavlinkBridge(Node):
         url = goal.url or self.get_parameter('vehicle_url').value
         timeout = goal.timeout_s if goal.timeout_s > 0.0 else self.get_parameter('timeout_s').value
         params = UploadConfig(heartbeat_timeout_s=self.get_parameter('heartbeat_timeout_s').value,
-                              ignore_home=profile == 'ardupilot',
+                              profile=profile,
                               signing_key=self.get_parameter('signing_key').value)
         clock = self.get_clock()
         start = clock.now()
