@@ -24,7 +24,8 @@ uav:
   service_levels: 2  # altitudes the UAV may serve from when altitude_m is null and altitude_rule is ceiling: the ceiling and, evenly spaced below it, down to just above every roof under the ceiling [-]
   transit_levels: 3  # flight levels for transit, from the lowest service altitude up to the ceiling, evenly spaced, when a building comes within the clearance of that altitude [-]
   speed_mps: 5.0  # constant flight speed [m/s]
-  climb_mps: null  # vertical speed of climbs and descents [m/s]; null: speed_mps
+  climb_mps: null  # vertical speed of climbs and descents [m/s]; null: the autopilot's climb speed, or speed_mps with autopilot 'none'
+  autopilot: none  # time model of the plan: 'none' (the paper's constant speed) or the autopilot that flies it, 'ardupilot' or 'px4' (its accelerations, corners, climb, descent and landing; see core/flight_time.py)
   t_max_s: 2100.0  # flight time of a full battery, E_max / P_UAV [s]
 station:
   lat_deg: null  # station latitude [deg]

@@ -303,8 +303,8 @@ def test_first_mismatch_tolerances():
 def test_what_ardupilot_keeps_of_each_command():
     # By hand from AP_Mission.cpp (mavlink_int_to_mission_cmd, mission_cmd_to_mavlink_int).
     waypoint = held_by_ardupilot(_item(seq=3, current=0, param1=7.9, z=61.509))
-    assert (waypoint.frame, waypoint.param1, waypoint.param2, waypoint.param4) == (3, 7.0,
-                                                                                    0.0, 0.0)
+    kept = (waypoint.frame, waypoint.param1, waypoint.param2, waypoint.param4)
+    assert kept == (3, 7.0, 0.0, 0.0)
     assert (waypoint.x, waypoint.y, waypoint.z) == (601716000, 249443000,
                                                     pytest.approx(61.50, abs=1e-5))
     assert held_by_ardupilot(_item(frame=5, z=-0.015)).frame == 0

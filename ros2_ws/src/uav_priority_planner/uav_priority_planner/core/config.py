@@ -12,6 +12,7 @@ import yaml
 
 from .constants import BOLTZMANN_J_PER_K
 from .errors import ConfigError, InvalidInputError
+from .flight_time import AUTOPILOTS, FlightDynamics
 from .frames import GeodeticOrigin
 from .settings import check_fields, flatten, from_mapping, param, unflatten
 
@@ -108,7 +109,12 @@ class UavConfig:
                                 'comes within the clearance of that altitude [-]', 1, 20)
     speed_mps: float = param(5.0, 'constant flight speed [m/s]', 0.0, 100.0, True)
     climb_mps: Optional[float] = param(None, 'vertical speed of climbs and descents [m/s]; '
-                                       'null: speed_mps', 0.0, 100.0, True)
+                                       "null: the autopilot's climb speed, or speed_mps "
+                                       "with autopilot 'none'", 0.0, 100.0, True)
+    autopilot: str = param('none', "time model of the plan: 'none' (the paper's constant "
+                           "speed) or the autopilot that flies it, 'ardupilot' or 'px4' "
+                           '(its accelerations, corners, climb, descent and landing; see '
+                           'core/flight_time.py)', choices=AUTOPILOTS)
     t_max_s: float = param(2100.0, 'flight time of a full battery, E_max / P_UAV [s]', 0.0, None,
                            True)
 
@@ -129,8 +135,12 @@ class UavConfig:
 
     @property
     def vertical_mps(self) -> float:
-        """Return the climb and descent speed [m/s] (climb_mps, else speed_mps)."""
-        return self.speed_mps if self.climb_mps is None else self.climb_mps
+        """Return the optimizer's climb and descent speed [m/s] (see ``climb_mps``)."""
+        return self.dynamics().climb_mps
+
+    def dynamics(self) -> FlightDynamics:
+        """Return how the autopilot flies (:class:`.flight_time.FlightDynamics`)."""
+        return FlightDynamics.of(self.autopilot, self.speed_mps, self.climb_mps)
 
 
 @dataclass(frozen=True)

@@ -17,6 +17,7 @@ import shapely
 from .config import Config
 from .constants import EVENT_MERGE_M, EVENT_MERGE_S
 from .errors import InvalidInputError
+from .flight_time import retime_plan
 from .frames import geodetic_to_enu
 from .geometry.los import LosIndex
 from .obstacles import ObstacleMap
@@ -285,7 +286,7 @@ def _warm_points(plan: Optional[Plan], servable) -> tuple:
 
 
 def _with_stats(plan: Plan, result, total_s: float, travel, safety) -> Plan:
-    stats = {'iterations': result.iterations, 'optimizer_s': result.elapsed_s,
+    stats = {**plan.stats, 'iterations': result.iterations, 'optimizer_s': result.elapsed_s,
              'time_to_best_s': result.time_to_best_s, 'total_s': total_s,
              'optimizer_status': result.status,
              'levels_m': list(getattr(travel, 'levels_m', (plan.altitude_m,))),
@@ -373,9 +374,11 @@ def build_plan(obstacle_map: ObstacleMap, areas, problem: Problem, result, confi
     # Users without a service area cannot be served by any plan: they are reported with
     # their reason and do not make the plan infeasible; users dropped for energy do.
     feasible = result.feasible and len(tour.service) == len(servable) and not dropped
-    return Plan(origin=obstacle_map.origin, altitude_m=float(altitude), speed_mps=speed,
+    plan = Plan(origin=obstacle_map.origin, altitude_m=float(altitude), speed_mps=speed,
                 t_max_s=vehicle.t_max_s, iw=problem.iw,
                 station_m=tuple(map(float, station)), link=config.link,
                 waypoints=tuple(waypoints), users=tuple(users), objective=tour.objective,
                 mission_time_s=tour.mission_time_s, feasible=feasible,
                 method=config.planner.method, seed=config.planner.seed)
+    # The optimizer's times are the paper's model; the autopilot's flight decides the plan's.
+    return retime_plan(plan, config.uav.dynamics())

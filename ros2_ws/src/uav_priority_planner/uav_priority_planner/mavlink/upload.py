@@ -86,8 +86,9 @@ class UploadConfig:
     an accepted upload and succeed only if it matches. ``profile``: what the vehicle keeps of
     each item, for that comparison: '' or 'px4' (every field as sent: PX4, MAVSDK) or
     'ardupilot' (item 0 is a home position that the vehicle replaces with its own, not
-    compared; the others as ArduPilot stores them, :func:`.held_by_ardupilot`). ``signing_key``: '' (no signing) or 64 hex digits, the 32-byte MAVLink 2
-    signing key; then our messages are signed and only correctly signed ones are accepted.
+    compared; the others as ArduPilot stores them, :func:`.held_by_ardupilot`).
+    ``signing_key``: '' (no signing) or 64 hex digits, the 32-byte MAVLink 2 signing key;
+    then our messages are signed and only correctly signed ones are accepted.
 
     Raises
     ------
