@@ -20,6 +20,7 @@ rosidl_generate_interfaces(${PROJECT_NAME}
   "srv/RemoveUsers.srv"
   "action/PlanMission.action"
   "action/UploadMission.action"
+  "action/FlyMission.action"
   DEPENDENCIES std_msgs geometry_msgs
 )
 

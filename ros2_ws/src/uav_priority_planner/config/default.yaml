@@ -46,6 +46,7 @@ link:
   ber_highest_priority: 1.0e-06  # required BER at w = 1
 service_area:
   grid_spacing_m: 5.0  # service-area grid spacing at the flight altitude [m]
+  margin_m: null  # service points stay this far inside the exact service region, so that a vehicle that reaches a waypoint within its acceptance radius (2 m) still serves [m]; null: 3 m with a uav.autopilot, 0 with 'none' (the paper's points)
 planner:
   method: default  # optimization method
   iw: 2.0  # priority exponent I_w of the objective sum(w^I_w t) [-]

@@ -23,8 +23,16 @@ OUT_AND_BACK = np.array([[0.0, 0.0, 0.0], [0.0, 0.0, 50.0], [100.0, 0.0, 50.0],
                          [0.0, 0.0, 50.0], [0.0, 0.0, 0.0]])
 
 
+#: ArduCopter's default parameters without the fitted jerk limits and delays.
+def _ardupilot(**changes) -> FlightDynamics:
+    values = {'jerk_mps3': math.inf, 'jerk_z_mps3': math.inf, 'takeoff_extra_s': 0.0,
+              'land_detect_s': 1.0}
+    values.update(changes)
+    return FlightDynamics.of('ardupilot', 5.0, **values)
+
+
 def test_hand_computed_out_and_back_with_ardupilot_defaults():
-    dyn = FlightDynamics.of('ardupilot', 5.0)
+    dyn = _ardupilot()
     t = waypoint_times(OUT_AND_BACK, np.zeros(5), dyn)
     # Take-off: 50 m at 2.5 m/s, 1 m/s^2 from and to rest: 20 s + 2 x 1.25 s.
     assert t[1] == pytest.approx(22.5)
@@ -35,8 +43,24 @@ def test_hand_computed_out_and_back_with_ardupilot_defaults():
     assert t[4] - t[3] == pytest.approx(40 / 1.5 + 0.75 + 1 / 3 + 20.0 + 1.0)
 
 
+def test_a_jerk_limit_lengthens_each_ramp():
+    # 0 -> 5 m/s at 2.5 m/s^2 and 2 m/s^3: 5 / 2.5 + 2.5 / 2 = 3.25 s over 2.5 x 3.25 m,
+    # twice; 100 - 16.25 m at cruise: 16.75 s.
+    t = waypoint_times(OUT_AND_BACK, np.zeros(5), _ardupilot(jerk_mps3=2.0))
+    assert t[2] - t[1] == pytest.approx(23.25)
+    # At 1 m/s^3 the ramp never reaches 2.5 m/s^2 (a^2 / j = 6.25 > 5 m/s): 2 sqrt(5) s each,
+    # over half as far as at cruise, so the leg takes 20 s + 2 sqrt(5) s.
+    t = waypoint_times(OUT_AND_BACK, np.zeros(5), _ardupilot(jerk_mps3=1.0))
+    assert t[2] - t[1] == pytest.approx(20.0 + 2.0 * math.sqrt(5.0))
+    # 4 m never reaches 2.5 m/s^2 (a^2 / j = 6.25 m/s): each ramp to v takes 2 sqrt(v / j)
+    # over v sqrt(v / j); the peak is 2^(2/3) m/s.
+    short = np.array([[0, 0, 0], [0, 0, 50], [4, 0, 50], [0, 0, 50], [0, 0, 0]], dtype=float)
+    t = waypoint_times(short, np.zeros(5), _ardupilot(jerk_mps3=1.0))
+    assert t[2] - t[1] == pytest.approx(4.0 * math.sqrt(2.0 ** (2.0 / 3.0)), rel=1e-6)
+
+
 def test_a_dwell_is_added_and_a_short_leg_is_a_triangle():
-    dyn = FlightDynamics.of('ardupilot', 5.0)
+    dyn = _ardupilot()
     xyz = np.array([[0, 0, 0], [0, 0, 50], [4, 0, 50], [0, 0, 50], [0, 0, 0]], dtype=float)
     t = waypoint_times(xyz, np.array([0.0, 0.0, 7.0, 0.0, 0.0]), dyn)
     assert t[2] - t[1] == pytest.approx(2.0 * math.sqrt(4.0 / 2.5))  # never at cruise speed
@@ -44,7 +68,7 @@ def test_a_dwell_is_added_and_a_short_leg_is_a_triangle():
 
 
 def test_a_point_on_a_straight_leg_costs_nothing_and_a_turn_costs_less_than_a_stop():
-    dyn = FlightDynamics.of('px4', 5.0)
+    dyn = FlightDynamics.of('px4', 5.0, jerk_mps3=math.inf)
     base = waypoint_times(OUT_AND_BACK, np.zeros(5), dyn)[-1]
     mid = np.insert(OUT_AND_BACK, 2, [37.0, 0.0, 50.0], axis=0)
     assert waypoint_times(mid, np.zeros(6), dyn)[-1] == pytest.approx(base)
@@ -95,7 +119,7 @@ def _simulate(xyz, dwell, dyn, dt=1e-3):
 
 def test_legs_agree_with_a_simulated_point_mass():
     dyn = FlightDynamics.of('px4', 6.0, takeoff_mps=3.0, land_speed_mps=1.5, land_slow_m=0.0,
-                            land_detect_s=0.0)
+                            land_detect_s=0.0, jerk_mps3=math.inf)
     xyz = np.array([[0, 0, 0], [0, 0, 40], [80, 0, 40], [160, 30, 40], [160, 200, 40],
                     [150, 200, 40], [0, 0, 40], [0, 0, 0]], dtype=float)
     dwell = np.array([0, 0, 0, 0, 4.0, 0, 0, 0])
@@ -130,7 +154,7 @@ def test_config_names_the_autopilot():
     assert AUTOPILOTS == ('none', 'ardupilot', 'px4')
     assert load_config().uav.dynamics().autopilot == 'none'
     uav = load_config(None, {'uav.autopilot': 'px4'}).uav
-    assert uav.dynamics().takeoff_mps == 1.5 and uav.vertical_mps == 3.0
+    assert uav.dynamics().takeoff_mps == 2.0 and uav.vertical_mps == 3.0
     assert load_config(None, {'uav.autopilot': 'px4', 'uav.climb_mps': 2.0}).uav.vertical_mps \
         == 2.0
     assert load_config().uav.vertical_mps == load_config().uav.speed_mps

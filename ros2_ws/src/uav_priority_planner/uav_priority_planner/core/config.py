@@ -10,7 +10,7 @@ from typing import Optional
 
 import yaml
 
-from .constants import BOLTZMANN_J_PER_K
+from .constants import AUTOPILOT_SERVICE_MARGIN_M, BOLTZMANN_J_PER_K
 from .errors import ConfigError, InvalidInputError
 from .flight_time import AUTOPILOTS, FlightDynamics
 from .frames import GeodeticOrigin
@@ -170,9 +170,19 @@ class ServiceAreaConfig:
 
     grid_spacing_m: float = param(5.0, 'service-area grid spacing at the flight altitude [m]',
                                   0.1, 1000.0)
+    margin_m: Optional[float] = param(
+        None, 'service points stay this far inside the exact service region, so that a '
+        'vehicle that reaches a waypoint within its acceptance radius (2 m) still serves '
+        "[m]; null: 3 m with a uav.autopilot, 0 with 'none' (the paper's points)", 0.0, 1000.0)
 
     def __post_init__(self) -> None:
         check_fields(self)
+
+    def point_margin_m(self, autopilot: str) -> float:
+        """Return the margin of service points [m] for ``autopilot`` (see ``margin_m``)."""
+        if self.margin_m is not None:
+            return self.margin_m
+        return 0.0 if autopilot == 'none' else AUTOPILOT_SERVICE_MARGIN_M
 
 
 @dataclass(frozen=True)

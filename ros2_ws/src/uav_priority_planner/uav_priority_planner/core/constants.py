@@ -75,6 +75,11 @@ POINT_MARGIN_M = 0.01
 #: An en-route service starts this far past where the path enters the user's region [m]:
 #: the entry point itself is on the boundary, where the line of sight touches.
 STEP_INSIDE_M = 0.01
+#: Margin of service points inside their region when an autopilot flies the plan [m]
+#: (``service_area.margin_m`` null): the acceptance radius of the mission's waypoints (2 m)
+#: and 1 m of tracking error (an ArduCopter SITL flight passed a waypoint 1.07 m off, just
+#: outside a region whose edge the point was on).
+AUTOPILOT_SERVICE_MARGIN_M = 3.0
 
 # -- Optimizer comparisons ----------------------------------------------------------------
 

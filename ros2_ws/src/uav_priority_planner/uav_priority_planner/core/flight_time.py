@@ -43,21 +43,27 @@ if TYPE_CHECKING:  # the config imports this module, and the plan imports the co
 #: Time models: the paper's constant speed, or one of the autopilots.
 AUTOPILOTS = ('none', 'ardupilot', 'px4')
 
-#: Default parameters of each autopilot's multicopter (the parameter each value comes from).
+#: Parameters of each autopilot's multicopter: its defaults (the parameter each comes from)
+#: and, marked "fit", values fitted to the waypoint arrival times of four SITL flights at
+#: speed-up 10 (two per autopilot, Helsinki, 5 m/s, 63 m climb; residuals in the README).
 AUTOPILOT_DEFAULTS = {
     # ArduCopter 4.7: WPNAV_ACCEL 250 cm/s/s, WPNAV_ACCEL_Z 100 cm/s/s, WPNAV_SPEED_UP
     # 250 cm/s (also the AUTO take-off), WPNAV_SPEED_DN 150 cm/s, LAND_SPEED 50 cm/s below
-    # LAND_ALT_LOW 1000 cm.
-    'ardupilot': {'accel_mps2': 2.5, 'accel_z_mps2': 1.0, 'climb_mps': 2.5,
-                  'descent_mps': 1.5, 'takeoff_mps': 2.5, 'land_speed_mps': 0.5,
-                  'land_slow_m': 10.0, 'corner_exponent': 1.0, 'takeoff_extra_s': 0.0,
-                  'land_detect_s': 1.0},
+    # LAND_ALT_LOW 1000 cm; fit: jerk 1.5 m/s^3 (WPNAV_JERK is 1), 0.6 s more to lift off,
+    # 3.4 s from touch-down to landed.
+    'ardupilot': {'accel_mps2': 2.5, 'accel_z_mps2': 1.0, 'jerk_mps3': 1.5,
+                  'jerk_z_mps3': 1.5, 'climb_mps': 2.5, 'descent_mps': 1.5,
+                  'takeoff_mps': 2.5, 'land_speed_mps': 0.5, 'land_slow_m': 10.0,
+                  'corner_exponent': 1.0, 'takeoff_extra_s': 0.6, 'land_detect_s': 3.4},
     # PX4 1.17: MPC_ACC_HOR 3 m/s/s, MPC_ACC_UP_MAX 4 / MPC_ACC_DOWN_MAX 3 m/s/s,
-    # MPC_Z_V_AUTO_UP 3 m/s, MPC_Z_V_AUTO_DN 1.5 m/s, MPC_TKO_SPEED 1.5 m/s, MPC_LAND_SPEED
-    # 0.7 m/s below MPC_LAND_ALT2 5 m.
-    'px4': {'accel_mps2': 3.0, 'accel_z_mps2': 3.0, 'climb_mps': 3.0, 'descent_mps': 1.5,
-            'takeoff_mps': 1.5, 'land_speed_mps': 0.7, 'land_slow_m': 5.0,
-            'corner_exponent': 1.0, 'takeoff_extra_s': 0.0, 'land_detect_s': 1.0},
+    # MPC_Z_V_AUTO_UP 3 m/s, MPC_Z_V_AUTO_DN 1.5 m/s, MPC_LAND_SPEED 0.7 m/s; fit: jerk
+    # 0.6 m/s^3 (MPC_JERK_AUTO is 4: its trajectory is smoother than a jerk limit), the
+    # take-off at 2 m/s on average (MPC_TKO_SPEED 1.5 m/s, then faster), the landing slow
+    # over its last 13 m (MPC_LAND_ALT1 10 m, ALT2 5 m), 3.2 s from touch-down to landed.
+    'px4': {'accel_mps2': 3.0, 'accel_z_mps2': 3.0, 'jerk_mps3': 0.6,
+            'jerk_z_mps3': math.inf, 'climb_mps': 3.0, 'descent_mps': 1.5,
+            'takeoff_mps': 2.0, 'land_speed_mps': 0.7, 'land_slow_m': 13.0,
+            'corner_exponent': 1.0, 'takeoff_extra_s': 0.0, 'land_detect_s': 3.2},
 }
 
 # Below this horizontal (vertical) extent [m] a leg counts as vertical (horizontal).
@@ -86,6 +92,8 @@ class FlightDynamics:
     speed_mps: float
     accel_mps2: float = math.inf
     accel_z_mps2: float = math.inf
+    jerk_mps3: float = math.inf
+    jerk_z_mps3: float = math.inf
     climb_mps: float = math.inf
     descent_mps: float = math.inf
     takeoff_mps: float = math.inf
@@ -97,12 +105,13 @@ class FlightDynamics:
 
     def __post_init__(self) -> None:
         choice(self.autopilot, 'autopilot', AUTOPILOTS)
-        for name in ('speed_mps', 'accel_mps2', 'accel_z_mps2', 'climb_mps', 'descent_mps',
-                     'takeoff_mps', 'land_speed_mps'):
+        for name in ('speed_mps', 'accel_mps2', 'accel_z_mps2', 'jerk_mps3', 'jerk_z_mps3',
+                     'climb_mps', 'descent_mps', 'takeoff_mps', 'land_speed_mps'):
             value = getattr(self, name)
             if not (name != 'speed_mps' and value == math.inf):
                 real(value, f'flight dynamics {name}', lo=0.0, lo_open=True,
-                     unit='m/s^2' if 'accel' in name else 'm/s')
+                     unit=('m/s^2' if 'accel' in name else 'm/s^3' if 'jerk' in name
+                           else 'm/s'))
         for name in ('land_slow_m', 'corner_exponent', 'takeoff_extra_s', 'land_detect_s'):
             real(getattr(self, name), f'flight dynamics {name}', lo=0.0)
 
@@ -139,18 +148,48 @@ class FlightDynamics:
         return cls(autopilot, speed_mps, **values)
 
 
-def _leg_time(length: float, v_in: float, v_out: float, cruise: float, accel: float) -> float:
-    """Return the time [s] of a leg flown from ``v_in`` to ``v_out``, cruise and accel capped."""
+def _ramp_s(delta: float, accel: float, jerk: float) -> float:
+    """Return the duration [s] of a jerk-limited change of speed by ``delta`` (S-curve)."""
+    if delta <= 0.0:
+        return 0.0
+    if jerk == math.inf:
+        return delta / accel
+    if delta >= accel * accel / jerk:
+        return delta / accel + accel / jerk
+    return 2.0 * math.sqrt(delta / jerk)
+
+
+def _leg_time(length: float, v_in: float, v_out: float, cruise: float, accel: float,
+              jerk: float = math.inf) -> float:
+    """
+    Return the time [s] of a leg flown from ``v_in`` to ``v_out``, cruise and accel capped.
+
+    Speeding up from v to V (and slowing down) takes :func:`_ramp_s` over the distance
+    (v + V) / 2 times that time (a symmetric S-curve; with ``jerk`` inf a constant
+    acceleration); a leg too short for the cruise speed peaks at the highest speed whose
+    two ramps fit in it (bisection).
+    """
     if length <= 0.0:
         return 0.0
     if accel == math.inf:
         return length / cruise
-    ramps = (2.0 * cruise ** 2 - v_in ** 2 - v_out ** 2) / (2.0 * accel)
-    if length >= ramps:
-        return (length / cruise + (cruise - v_in) ** 2 / (2.0 * accel * cruise)
-                + (cruise - v_out) ** 2 / (2.0 * accel * cruise))
-    peak = math.sqrt(accel * length + 0.5 * (v_in ** 2 + v_out ** 2))
-    return max((peak - v_in) / accel + (peak - v_out) / accel, 0.0)
+
+    def ramps(peak: float) -> tuple:
+        up, down = _ramp_s(peak - v_in, accel, jerk), _ramp_s(peak - v_out, accel, jerk)
+        return up + down, 0.5 * (peak + v_in) * up + 0.5 * (peak + v_out) * down
+
+    duration, covered = ramps(cruise)
+    if covered <= length:
+        return duration + (length - covered) / cruise
+    low, high = max(v_in, v_out), cruise
+    for _ in range(60):
+        mid = 0.5 * (low + high)
+        if ramps(mid)[1] <= length:
+            low = mid
+        else:
+            high = mid
+    duration, covered = ramps(low)
+    return duration + max(length - covered, 0.0) / max(low, 1e-9)
 
 
 def waypoint_times(xyz_m, dwell_s, dynamics: FlightDynamics) -> np.ndarray:
@@ -194,6 +233,7 @@ def waypoint_times(xyz_m, dwell_s, dynamics: FlightDynamics) -> np.ndarray:
     cruise = np.where(upright, np.where(vertical > 0.0, d.climb_mps, d.descent_mps),
                       d.speed_mps)
     accel = np.where(upright, d.accel_z_mps2, d.accel_mps2)
+    jerk = np.where(upright, d.jerk_z_mps3, d.jerk_mps3)
     length = np.where(upright, np.abs(vertical), np.hypot(horizontal, vertical))
     through = np.zeros(n)
     for k in range(1, n - 1):
@@ -216,12 +256,13 @@ def waypoint_times(xyz_m, dwell_s, dynamics: FlightDynamics) -> np.ndarray:
     t = np.zeros(n)
     for k in range(n - 1):
         if k == 0 and upright[0] and vertical[0] > 0.0:
-            leg = _leg_time(length[0], 0.0, through[1], d.takeoff_mps, accel[0])
+            leg = _leg_time(length[0], 0.0, through[1], d.takeoff_mps, accel[0], jerk[0])
             leg += d.takeoff_extra_s
         elif k == n - 2 and upright[k] and vertical[k] < 0.0:
             leg = _landing_time(length[k], d)
         else:
-            leg = _leg_time(length[k], through[k], through[k + 1], cruise[k], accel[k])
+            leg = _leg_time(length[k], through[k], through[k + 1], cruise[k], accel[k],
+                            jerk[k])
         t[k + 1] = t[k] + dwell[k] + leg
     return t
 
@@ -231,7 +272,7 @@ def _landing_time(height: float, d: FlightDynamics) -> float:
     slow = min(height, d.land_slow_m)
     fast = height - slow
     return (_leg_time(fast, 0.0, min(d.land_speed_mps, d.descent_mps), d.descent_mps,
-                      d.accel_z_mps2)
+                      d.accel_z_mps2, d.jerk_z_mps3)
             + (slow / d.land_speed_mps if slow > 0.0 else 0.0) + d.land_detect_s)
 
 

@@ -105,3 +105,43 @@ def enu_to_geodetic(x_m, y_m, z_m, origin: GeodeticOrigin):
     lat, lon, alt = pymap3d.enu2geodetic(x, y, z, origin.lat_deg, origin.lon_deg, origin.alt_m,
                                          ell=_WGS84, deg=True)
     return np.asarray(lat), np.asarray(lon), np.asarray(alt)
+
+
+def mission_geodetic_to_enu(lat_deg, lon_deg, z_m, origin: GeodeticOrigin,
+                            what: str = 'position') -> np.ndarray:
+    """
+    Return (n, 3) map-frame positions of points given as latitude, longitude and map z.
+
+    The inverse of the mission's convention (:mod:`.mission`): latitude and longitude are
+    those of the exact ENU point (:func:`enu_to_geodetic`), the altitude is the map z (no
+    Earth curvature). The horizontal position is found at the point's ellipsoidal height,
+    itself computed from a first estimate (one correction; the horizontal position depends on
+    the height by the height times distance / Earth radius).
+
+    Parameters
+    ----------
+    lat_deg, lon_deg
+        Latitude and longitude [deg], (n,).
+    z_m
+        Height in the map frame [m], (n,).
+    origin
+        Origin of the map frame.
+    what
+        What the points are, for the error message.
+
+    Raises
+    ------
+    InvalidInputError
+        If a value is not finite or out of range (the message names ``what`` and the array).
+
+    """
+    z = finite_array(np.atleast_1d(z_m), f'{what} z_m', (None,), unit='m')
+    n = z.shape[0]
+    lat = finite_array(np.atleast_1d(lat_deg), f'{what} lat_deg', (n,), lo=-90.0, hi=90.0,
+                       unit='deg')
+    lon = finite_array(np.atleast_1d(lon_deg), f'{what} lon_deg', (n,), lo=-180.0, hi=180.0,
+                       unit='deg')
+    x, y, _ = geodetic_to_enu(lat, lon, z + origin.alt_m, origin)
+    _, _, height = enu_to_geodetic(x, y, z, origin)
+    x, y, _ = geodetic_to_enu(lat, lon, height, origin)
+    return np.column_stack([np.reshape(x, -1), np.reshape(y, -1), z])

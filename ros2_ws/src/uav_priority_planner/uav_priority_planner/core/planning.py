@@ -209,10 +209,12 @@ def plan_mission(obstacle_map: ObstacleMap, users: Sequence[GroundUser], config:
     travel = travel_of(config, obstacle_map, altitudes)
     los = LosIndex(obstacle_map.cuboids)
     no_go = [keep_out(obstacle_map.cuboids, h, uav.clearance_m) for h in altitudes]
+    margin = config.service_area.point_margin_m(uav.autopilot)
     areas = []
     for i, user in enumerate(users):
         levels = [service_area_grid(user, config.link, h, config.service_area.grid_spacing_m,
-                                    los, keep_out=zone) for h, zone in zip(altitudes, no_go)]
+                                    los, keep_out=zone, margin_m=margin)
+                  for h, zone in zip(altitudes, no_go)]
         areas.append(levels[0] if len(levels) == 1 else ServiceAreaStack(levels))
         if progress is not None:
             progress(Progress('service_areas', i + 1, len(users), math.nan,

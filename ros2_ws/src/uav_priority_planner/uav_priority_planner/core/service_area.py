@@ -208,7 +208,8 @@ def horizontal_radius_m(d_max: float, height_above_user_m: float) -> float:
 
 def service_area_grid(user: GroundUser, link: LinkConfig, altitude_m: float, spacing_m: float,
                       los: LosIndex, method: str = 'region',
-                      keep_out: Optional[shapely.Geometry] = None) -> ServiceArea:
+                      keep_out: Optional[shapely.Geometry] = None,
+                      margin_m: float = 0.0) -> ServiceArea:
     """
     Evaluate a user's service area on a grid at ``altitude_m`` (the paper's Algorithm 3).
 
@@ -236,6 +237,10 @@ def service_area_grid(user: GroundUser, link: LinkConfig, altitude_m: float, spa
     keep_out
         Where the UAV may not be at this altitude (the footprints grown by the clearance:
         :func:`core.transit.keep_out`), or None: taken out of the region and the grid.
+    margin_m
+        With ``method='region'``: the region (and so the grid) is shrunk by this much [m],
+        >= 0, so that a vehicle within ``margin_m`` of a service point still serves the user
+        (an autopilot reaches a waypoint within its acceptance radius, not on it).
 
     Returns
     -------
@@ -244,6 +249,7 @@ def service_area_grid(user: GroundUser, link: LinkConfig, altitude_m: float, spa
 
     """
     spacing_m = real(spacing_m, 'grid spacing_m', lo=0.0, lo_open=True, unit='m')
+    margin_m = real(margin_m, 'service margin_m', lo=0.0, unit='m')
     choice(method, 'method', GRID_METHODS)
     d_max = float(d_max_m(user.w, link))
     center = np.array([user.x_m, user.y_m])
@@ -258,6 +264,13 @@ def service_area_grid(user: GroundUser, link: LinkConfig, altitude_m: float, spa
                 region.polygon.difference(keep_out)))
             if region.empty:
                 region = dataclasses.replace(region, reason=_CROWDED)
+        if margin_m > 0.0 and not region.empty:
+            region = dataclasses.replace(region, polygon=polygonal(
+                region.polygon.buffer(-margin_m)))
+            if region.empty:
+                region = dataclasses.replace(region, reason=(
+                    f'no point {margin_m:g} m inside the service region (service.margin_m): '
+                    'only its edge serves the user'))
         if region.empty:
             return ServiceArea(user, d_max, altitude_m, center, spacing_m, empty_mask,
                                region.reason or 'empty service region', region)

@@ -6,7 +6,7 @@ import typing
 from rclpy.action import ActionClient
 from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
-from uav_planner_msgs.action import PlanMission, UploadMission
+from uav_planner_msgs.action import FlyMission, PlanMission, UploadMission
 from uav_planner_msgs.msg import GroundUserArray
 from uav_planner_msgs.srv import RegisterUsers, RemoveUsers
 
@@ -35,6 +35,7 @@ class PlannerClient:
         self._remove = self.node.create_client(RemoveUsers, 'remove_users')
         self._upload = ActionClient(self.node, UploadMission, 'upload_mission')
         self._plan = ActionClient(self.node, PlanMission, 'plan_mission')
+        self._fly = ActionClient(self.node, FlyMission, 'fly_mission')
         self.users_msg = None
         self.node.create_subscription(GroundUserArray, 'users', self._on_users, LATCHED)
 
@@ -54,7 +55,8 @@ class PlannerClient:
         waits = {'register_users': self._register.wait_for_service,
                  'remove_users': self._remove.wait_for_service,
                  'upload_mission': self._upload.wait_for_server,
-                 'plan_mission': self._plan.wait_for_server}
+                 'plan_mission': self._plan.wait_for_server,
+                 'fly_mission': self._fly.wait_for_server}
         for name in names:
             if not waits[name](timeout_sec=max(0.1, deadline - time.monotonic())):
                 raise TimeoutError(f'{name} not available within {timeout_s} s')
@@ -121,9 +123,21 @@ class PlannerClient:
             raise RuntimeError('upload_mission goal rejected')
         return self.result_of(handle, wait_s)[1]
 
+    def fly(self, url: str = '', timeout_s: float = 0.0, profile: str = '',
+            wait_s: float = 900.0, on_feedback: typing.Optional[typing.Callable] = None):
+        """Run fly_mission to its end and return (status, result)."""
+        goal = FlyMission.Goal(url=url, timeout_s=timeout_s, profile=profile)
+        callback = (lambda fb: on_feedback(fb.feedback)) if on_feedback else None
+        handle = self._wait(self._fly.send_goal_async(goal, feedback_callback=callback), 10.0,
+                            'fly_mission goal')
+        if not handle.accepted:
+            raise RuntimeError('fly_mission goal rejected')
+        return self.result_of(handle, wait_s)
+
     def destroy(self) -> None:
         """Destroy the client node."""
         self._plan.destroy()
         self._upload.destroy()
+        self._fly.destroy()
         self.executor.shutdown(timeout_sec=2.0)
         self.node.destroy_node()

@@ -15,7 +15,13 @@
 - ``mission_progress`` (uav_planner_msgs/MissionProgress, event QoS): the vehicle's
   MISSION_CURRENT / MISSION_ITEM_REACHED from the start of an upload until the mission's
   last item is reached, for at most the upload's timeout + ``follow_progress_s`` (0: not
-  followed), on a connection of its own; stopped if the upload fails.
+  followed), on a connection of its own; stopped if the upload fails; and during a flight.
+- ``fly_mission`` (action, uav_planner_msgs/FlyMission): flies the mission the vehicle
+  holds (:func:`mavlink.flight.fly_mission`: ready, arm, AUTO / mission start, to the
+  landing and disarm), bounded by the goal's or the node's ``fly_timeout_s``; meanwhile
+  every GLOBAL_POSITION_INT goes out on ``vehicle_pose`` (geometry_msgs/PoseStamped, frame
+  ``map``, z from the height above home + the station's z: the plan's map frame) and the
+  progress on ``mission_progress``. It shares the one-at-a-time rule with uploads.
 """
 
 import math
@@ -23,24 +29,27 @@ import threading
 import time
 from typing import Optional
 
+from geometry_msgs.msg import Point, PoseStamped
 from rcl_interfaces.msg import (FloatingPointRange, ParameterDescriptor, ParameterType,
                                 SetParametersResult)
 from rclpy.action import ActionServer, CancelResponse, GoalResponse
 from rclpy.callback_groups import ReentrantCallbackGroup
 from rclpy.node import Node
-from uav_planner_msgs.action import UploadMission
+from uav_planner_msgs.action import FlyMission, UploadMission
 from uav_planner_msgs.msg import MissionProgress, ObstacleMap as ObstacleMapMsg, Plan as PlanMsg
 
 from .busy import Busy
-from .conversions import msg_to_obstacle_map, msg_to_plan
+from .conversions import MAP_FRAME, msg_to_obstacle_map, msg_to_plan
 from .diagnostics import Diagnostics
 from .node_main import run_node
 from .qos import EVENTS, LATCHED
 from ..core.config import Config
 from ..core.errors import InvalidInputError, UnsafePlanError
+from ..core.frames import mission_geodetic_to_enu
 from ..core.mission import check_profile, mission_items_from_plan
 from ..core.safety import require_safe, SafetyLimits
 from ..core.validate import choice, real
+from ..mavlink.flight import FlightConfig, fly_mission
 from ..mavlink.upload import follow_progress, upload_mission, UploadConfig
 
 #: UploadResult.error -> UploadMission error code.
@@ -51,6 +60,19 @@ _ERROR_CODES = {
     'timeout': UploadMission.Result.ERROR_TIMEOUT,
     'verify_failed': UploadMission.Result.ERROR_VERIFY_FAILED,
     'cancelled': UploadMission.Result.ERROR_CANCELLED,
+}
+#: FlightResult.error -> FlyMission error code.
+_FLY_ERRORS = {
+    'no_vehicle': FlyMission.Result.ERROR_NO_VEHICLE,
+    'bad_url': FlyMission.Result.ERROR_NO_VEHICLE,
+    'not_ready': FlyMission.Result.ERROR_NOT_READY,
+    'no_mission': FlyMission.Result.ERROR_NO_MISSION,
+    'wrong_mission': FlyMission.Result.ERROR_NO_MISSION,
+    'arm_refused': FlyMission.Result.ERROR_REFUSED,
+    'mode_refused': FlyMission.Result.ERROR_REFUSED,
+    'aborted': FlyMission.Result.ERROR_REFUSED,
+    'timeout': FlyMission.Result.ERROR_TIMEOUT,
+    'cancelled': FlyMission.Result.ERROR_CANCELLED,
 }
 #: Least time between two feedback messages [s] (the last item always gets one).
 FEEDBACK_PERIOD_S = 0.1
@@ -72,7 +94,8 @@ class MavlinkBridge(Node):
 
     Parameters (ROS): ``vehicle_url``, ``profile`` (px4 | ardupilot), ``frame`` (relative |
     amsl), ``end`` (land | rtl), ``timeout_s``, ``heartbeat_timeout_s``,
-    ``acceptance_radius_m``, ``follow_progress_s``, ``signing_key`` (read only), and the
+    ``acceptance_radius_m``, ``follow_progress_s``, ``fly_timeout_s``, ``signing_key`` (read
+    only), and the
     safety limits ``uav.clearance_m``, ``uav.min_altitude_m``, ``uav.max_altitude_m`` (read
     only, from ``config``).
     """
@@ -104,6 +127,9 @@ class MavlinkBridge(Node):
         self.declare_parameter('follow_progress_s', 0.0, _range(
             'after a verified upload, publish mission_progress for this long [s] (0: off)',
             0.0, 86400.0))
+        self.declare_parameter('fly_timeout_s', 900.0, _range(
+            'bound on one fly_mission goal, the wait for readiness included [s]', 1e-3,
+            86400.0))
         self.declare_parameter('signing_key', '', ParameterDescriptor(
             description='MAVLink 2 signing key: empty (no signing) or 64 hex digits',
             read_only=True, type=ParameterType.PARAMETER_STRING))
@@ -116,10 +142,15 @@ class MavlinkBridge(Node):
         self.create_subscription(PlanMsg, 'plan', self._on_plan, LATCHED)
         self.create_subscription(ObstacleMapMsg, 'obstacles', self._on_obstacles, LATCHED)
         self._progress_pub = self.create_publisher(MissionProgress, 'mission_progress', EVENTS)
+        self._pose_pub = self.create_publisher(PoseStamped, 'vehicle_pose', EVENTS)
         # A group of its own, reentrant: goal and cancel requests are answered while an
         # upload runs (the node's executor is multi-threaded).
         self._action = ActionServer(
             self, UploadMission, 'upload_mission', self._execute,
+            goal_callback=self._on_goal, cancel_callback=lambda _goal: CancelResponse.ACCEPT,
+            callback_group=ReentrantCallbackGroup())
+        self._fly_action = ActionServer(
+            self, FlyMission, 'fly_mission', self._execute_fly,
             goal_callback=self._on_goal, cancel_callback=lambda _goal: CancelResponse.ACCEPT,
             callback_group=ReentrantCallbackGroup())
 
@@ -175,7 +206,7 @@ class MavlinkBridge(Node):
 
     def _on_goal(self, _goal) -> GoalResponse:
         if not self._busy.claim():
-            self.get_logger().warning('upload_mission: goal rejected, an upload is running')
+            self.get_logger().warning('goal rejected: an upload or a flight is running')
             return GoalResponse.REJECT
         return GoalResponse.ACCEPT
 
@@ -267,6 +298,100 @@ class MavlinkBridge(Node):
             return result
         self.get_logger().info(f'upload_mission to {url} ({profile}): {outcome.message} in '
                                f'{outcome.elapsed_s:.2f} s')
+        goal_handle.succeed()
+        return result
+
+    def _execute_fly(self, goal_handle):
+        try:
+            return self._fly(goal_handle)
+        finally:
+            self._busy.release()
+
+    def _fly(self, goal_handle):
+        goal = goal_handle.request
+        result = FlyMission.Result(flight_time_s=math.nan, battery_used_mah=math.nan,
+                                   battery_remaining_pct=math.nan)
+
+        def fail(code: int, message: str):
+            result.error_code, result.error_msg = code, message
+            self.get_logger().error(f'fly_mission: {message}')
+            goal_handle.abort()
+            return result
+
+        if self._plan_msg is None:
+            return fail(FlyMission.Result.ERROR_INVALID_INPUT, 'no plan received yet')
+        profile = goal.profile or self.get_parameter('profile').value
+        try:
+            check_profile(profile)
+            real(goal.timeout_s, 'timeout_s', unit='s')
+            plan = msg_to_plan(self._plan_msg)
+            n_items = len(mission_items_from_plan(
+                plan, self.get_parameter('acceptance_radius_m').value, profile=profile,
+                frame=self.get_parameter('frame').value, end=self.get_parameter('end').value))
+        except InvalidInputError as err:
+            return fail(FlyMission.Result.ERROR_INVALID_INPUT, str(err))
+        url = goal.url or self.get_parameter('vehicle_url').value
+        timeout = (goal.timeout_s if goal.timeout_s > 0.0
+                   else self.get_parameter('fly_timeout_s').value)
+        station_z = float(plan.station_m[2])
+        state = {'current': 0, 'reached': 0, 't_s': 0.0, 'samples': 0, 'fed': -math.inf}
+        feedback = FlyMission.Feedback(stage='flying')
+
+        def on_sample(t_s, lat_deg, lon_deg, _alt_amsl_m, rel_alt_m) -> None:
+            x, y, z = (float(c) for c in mission_geodetic_to_enu(
+                lat_deg, lon_deg, rel_alt_m + station_z, plan.origin, 'vehicle')[0])
+            result.track_t_s.append(float(t_s))
+            result.track_m.append(Point(x=x, y=y, z=z))
+            pose = PoseStamped()
+            pose.header.stamp = self.get_clock().now().to_msg()
+            pose.header.frame_id = MAP_FRAME
+            pose.pose.position.x, pose.pose.position.y, pose.pose.position.z = x, y, z
+            pose.pose.orientation.w = 1.0
+            self._pose_pub.publish(pose)
+            state['samples'] += 1
+            state['t_s'] = t_s
+            if t_s - state['fed'] >= FEEDBACK_PERIOD_S:
+                state['fed'] = t_s
+                feedback.current_seq = state['current']
+                feedback.reached_seq = state['reached']
+                feedback.flight_time_s = float(t_s)
+                feedback.position_m = pose.pose.position
+                goal_handle.publish_feedback(feedback)
+
+        def on_event(kind: str, seq: int, _t_s: float) -> None:
+            state['current' if kind == 'current' else 'reached'] = seq
+            msg = MissionProgress(event=(MissionProgress.EVENT_CURRENT if kind == 'current'
+                                         else MissionProgress.EVENT_REACHED),
+                                  seq=max(0, min(seq, 0xFFFF)), items_total=min(n_items, 0xFFFF))
+            msg.header.stamp = self.get_clock().now().to_msg()
+            self._progress_pub.publish(msg)
+
+        config = FlightConfig(mission_timeout_s=timeout,
+                              heartbeat_timeout_s=self.get_parameter('heartbeat_timeout_s').value)
+        self.get_logger().info(f'fly_mission: {profile} vehicle at {url}, {n_items} items')
+        flown = fly_mission(url, profile, n_items, config, on_sample=on_sample,
+                            on_event=on_event,
+                            stop_requested=lambda: goal_handle.is_cancel_requested)
+        result.success = flown.success
+        result.flight_time_s = float(flown.flight_time_s)
+        result.landed = bool(flown.landed)
+        result.track_samples = len(result.track_t_s)
+        reached = [(seq, t) for kind, seq, t in flown.events if kind == 'reached']
+        result.reached_seq = [max(0, min(seq, 0xFFFF)) for seq, _ in reached]
+        result.reached_t_s = [float(t) for _, t in reached]
+        result.items_reached = len({seq for seq, _ in reached})
+        result.battery_used_mah = float(flown.battery_used_mah)
+        result.battery_remaining_pct = float(flown.battery_remaining_pct_end)
+        result.error_msg = flown.message
+        if not flown.success:
+            result.error_code = _FLY_ERRORS.get(flown.error, FlyMission.Result.ERROR_REFUSED)
+            self.get_logger().error(f'fly_mission at {url}: {flown.message}')
+            if flown.error == 'cancelled':
+                goal_handle.canceled()
+            else:
+                goal_handle.abort()
+            return result
+        self.get_logger().info(f'fly_mission at {url}: {flown.message}')
         goal_handle.succeed()
         return result
 
