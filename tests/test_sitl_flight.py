@@ -31,11 +31,14 @@ from rosbags.rosbag2 import Reader
 from uav_planner_msgs.action import FlyMission, UploadMission
 from uav_planner_msgs.msg import MissionProgress, Plan as PlanMsg
 
+from uav_priority_planner.cli import main as cli_main
 from uav_priority_planner.core.config import load_config
-from uav_priority_planner.core.flight_check import check_flight, Track
+from uav_priority_planner.core.constants import FLOWN_TOLERANCE_M
+from uav_priority_planner.core.flight_check import check_flight, read_flight_json, Track
 from uav_priority_planner.core.geometry.los import LosIndex
 from uav_priority_planner.core.maps import default_map_path, load_map
 from uav_priority_planner.core.mission import MAV_CMD_NAV_WAYPOINT, mission_items_from_plan
+from uav_priority_planner.core.planning import plan_mission
 from uav_priority_planner.core.scenario import random_users, roof_station_xy
 from uav_priority_planner.mavlink.sitl import home_from_plan, Sitl, sitl_missing_reason
 from uav_priority_planner.ros.bringup import graph_session
@@ -50,12 +53,12 @@ N_USERS = 3
 SEED = 4
 SPEEDUP = 10.0
 #: Waypoints count as reached within the acceptance radius + this [m].
-TOLERANCE_M = 1.5
+TOLERANCE_M = FLOWN_TOLERANCE_M
 #: Acceptance radius of the mission's waypoints [m] (ArduCopter keeps its WPNAV_RADIUS, 2 m).
 ACCEPTANCE_M = 2.0
 #: On the ground means within this of the station's height [m]: PX4 SIH's altitude estimate
 #: drifts (0.66 m above home after one touch-down).
-GROUND_BAND_M = 1.0
+GROUND_BAND_M = FLOWN_TOLERANCE_M
 #: Flown / planned mission time must lie within this range (a loose bound: SITL accelerates,
 #: brakes and turns; the figure is reported).
 TIME_RATIO = (0.8, 1.25)
@@ -127,7 +130,9 @@ def flight(request, tmp_path_factory):
     run.update(autopilot=autopilot, t=t, xyz=xyz, report=report)
     text = (f'## {autopilot} SITL (speed-up {SPEEDUP:g}): wall time {run["wall_s"]:.1f} s, '
             f'battery used {flown.battery_used_mah:.1f} mAh, '
-            f'{flown.battery_remaining_pct:.0f} % left\n\n{report.table()}\n')
+            f'{flown.battery_remaining_pct:.0f} % left; the flight is '
+            f'{100.0 * flown.flight_time_s / run["plan"].t_max_s:.0f} % of t_max '
+            f'{run["plan"].t_max_s:g} s\n\n{report.table()}\n')
     (folder / 'report.md').write_text(text)
     plot_flight(run['plan'], run['map'], Track(t, xyz), report, folder / 'flight.png')
     print(f'\n{text}\nfigure: {folder / "flight.png"}')
@@ -188,3 +193,28 @@ def test_the_bag_holds_the_poses_and_the_progress(flight):
     end = flown.track_m[-1]
     assert (last.pose.position.x, last.pose.position.y, last.pose.position.z) == (
         end.x, end.y, end.z)
+
+
+@pytest.mark.skipif(bool(sitl_missing_reason('ardupilot')),
+                    reason=sitl_missing_reason('ardupilot') or 'found')
+def test_the_command_line_uploads_flies_and_draws_a_flight(tmp_path, capsys):
+    # The same path without ROS, as a user with a SITL would take it.
+    obstacle_map, users, config = _scenario('ardupilot')
+    result = plan_mission(obstacle_map, users[:2], config)
+    assert result.plan is not None, result.message
+    plan_path = tmp_path / 'plan.json'
+    result.plan.write_json(plan_path)
+    with Sitl('ardupilot', home_from_plan(result.plan), speedup=SPEEDUP) as sitl:
+        common = ['--plan', str(plan_path), '--url', sitl.url, '--profile', 'ardupilot']
+        assert cli_main(['upload'] + common) == 0
+        assert cli_main(['fly'] + common + ['--out', str(tmp_path / 'flight.json'),
+                                            '--timeout-s', str(FLY_WAIT_S)]) == 0
+    out = capsys.readouterr().out
+    assert 'verified by download' in out and 'planned users served 2/2' in out
+    record = read_flight_json(tmp_path / 'flight.json')
+    assert record.autopilot == 'ardupilot' and len(record.t_s) > 100
+    figure = tmp_path / 'flight.png'
+    assert cli_main(['view', '--plan', str(plan_path), '--flight', str(tmp_path / 'flight.json'),
+                     '--figure', str(figure)]) == 0
+    assert figure.read_bytes()[:8] == b'\x89PNG\r\n\x1a\n'
+    assert 'waypoints reached' in capsys.readouterr().out

@@ -264,18 +264,75 @@ def _cmd_upload(ns) -> int:
     return 0
 
 
+def _check_flown(plan, obstacle_map, record, acceptance_radius_m: float):
+    """Return (track, report) of a flight record against its plan (map frame, relative z)."""
+    from .core.constants import FLOWN_TOLERANCE_M
+    from .core.flight_check import check_flight
+    from .core.geometry.los import LosIndex
+    track = record.track(plan.origin, plan.station_m[2])
+    report = check_flight(plan, track, LosIndex(obstacle_map.cuboids),
+                          acceptance_radius_m=acceptance_radius_m,
+                          tolerance_m=FLOWN_TOLERANCE_M, reached=record.reached_events(),
+                          profile=record.autopilot, ground_band_m=FLOWN_TOLERANCE_M)
+    return track, report
+
+
 def _cmd_view(ns) -> int:
-    from .core.config import load_config
-    from .view.html3d import write_plan_html
+    from .core.flight_check import read_flight_json
+    if ns.out is None and ns.figure is None:
+        raise InvalidInputError('view: give --out (the 3D HTML view), --figure (a flight '
+                                'figure, with --flight) or both')
+    if ns.figure is not None and ns.flight is None:
+        raise InvalidInputError('view: --figure draws planned vs flown: give --flight too')
     plan = _read_plan(ns.plan)
+    record = read_flight_json(ns.flight) if ns.flight is not None else None
     config = load_config(ns.config)
     # The map in the plan's own frame, so that both line up.
     ns.origin = ns.origin or plan.origin
     obstacle_map = _load_map(ns, config)
-    path = write_plan_html(plan, obstacle_map, ns.out, cdn=ns.cdn)
-    print(f'wrote {path} ({path.stat().st_size / 1e6:.1f} MB): {len(plan.users)} users, '
-          f'{len(plan.waypoints)} waypoints, {len(obstacle_map.cuboids)} cuboids')
+    if ns.out is not None:
+        from .view.html3d import write_plan_html
+        path = write_plan_html(plan, obstacle_map, ns.out, cdn=ns.cdn)
+        print(f'wrote {path} ({path.stat().st_size / 1e6:.1f} MB): {len(plan.users)} users, '
+              f'{len(plan.waypoints)} waypoints, {len(obstacle_map.cuboids)} cuboids')
+    if record is not None:
+        from .view.png import plot_flight
+        track, report = _check_flown(plan, obstacle_map, record, ns.acceptance_radius_m)
+        print(report.table())
+        if ns.figure is not None:
+            plot_flight(plan, obstacle_map, track, report, ns.figure)
+            print(f'wrote {ns.figure}: planned vs flown ({record.autopilot})')
     return 0
+
+
+def _cmd_fly(ns) -> int:
+    from .core.flight_check import FlightRecord, write_flight_json
+    from .core.mission import mission_items_from_plan
+    from .mavlink.flight import FlightConfig, fly_mission
+    plan = _read_safe_plan(ns)
+    n_items = len(mission_items_from_plan(plan, ns.acceptance_radius_m, profile=ns.profile))
+    print(f'flying the {ns.profile} mission of {ns.plan} ({n_items} items) at {ns.url}; the '
+          'vehicle must hold it (uav-planner upload)')
+    flown = fly_mission(ns.url, ns.profile, n_items, FlightConfig(mission_timeout_s=ns.timeout_s))
+    print(f'{"flown" if flown.success else "failed (" + flown.error + ")"}: {flown.message}')
+    if len(flown.t_s) < 2:
+        return 1
+    record = FlightRecord(ns.profile, flown.t_s, flown.lat_deg, flown.lon_deg,
+                          flown.alt_amsl_m, flown.rel_alt_m, tuple(flown.events),
+                          {'used_mah': flown.battery_used_mah,
+                           'remaining_pct_start': flown.battery_remaining_pct_start,
+                           'remaining_pct_end': flown.battery_remaining_pct_end})
+    write_flight_json(ns.out, record)
+    print(f'wrote {ns.out}: {len(flown.t_s)} samples, {len(flown.events)} events')
+    ns.origin = ns.origin or plan.origin
+    obstacle_map = _load_map(ns, load_config(ns.config))
+    track, report = _check_flown(plan, obstacle_map, record, ns.acceptance_radius_m)
+    print(report.table())
+    if ns.figure is not None:
+        from .view.png import plot_flight
+        plot_flight(plan, obstacle_map, track, report, ns.figure)
+        print(f'wrote {ns.figure}: planned vs flown')
+    return 0 if flown.success else 1
 
 
 def _cmd_figure(ns) -> int:
@@ -355,9 +412,29 @@ def _parser() -> argparse.ArgumentParser:
                        'plotly)')
     v.add_argument('--plan', required=True, help='plan JSON to show')
     _add_map_args(v)
-    v.add_argument('--out', required=True, help='HTML file to write')
+    v.add_argument('--out', help='HTML file to write (the 3D view)')
     v.add_argument('--cdn', action='store_true',
                    help='load plotly.js from its CDN (small file) instead of embedding it')
+    v.add_argument('--flight', help='a flight record (uav-planner fly --out): check the flown '
+                   'track against the plan and print the tables')
+    v.add_argument('--figure', help='PNG to write: planned vs flown (needs --flight)')
+    v.add_argument('--acceptance-radius-m', type=float, default=2.0,
+                   help='waypoint acceptance radius of the check [m] (default 2)')
+    f = sub.add_parser('fly', help='fly the mission a vehicle holds (after upload): arm, '
+                       'AUTO, land; record the track and check it against the plan')
+    _add_map_args(f)
+    f.add_argument('--plan', required=True, help='the plan JSON whose mission was uploaded')
+    f.add_argument('--url', required=True, help='vehicle connection (uav-planner sitl prints '
+                   'it), e.g. tcp:127.0.0.1:5760')
+    f.add_argument('--profile', required=True, choices=('px4', 'ardupilot'), help='autopilot')
+    f.add_argument('--timeout-s', type=float, default=900.0,
+                   help='bound of the flight, from the mission start to the disarm [s]')
+    f.add_argument('--acceptance-radius-m', type=float, default=2.0,
+                   help='waypoint acceptance radius [m] (default 2)')
+    f.add_argument('--out', required=True, help='flight record JSON to write')
+    f.add_argument('--figure', help='PNG to write: planned vs flown')
+    sub.add_parser('sitl', help='start ArduCopter or PX4 SITL on loopback (see --help)',
+                   add_help=False)
     g = sub.add_parser('figure', help="the paper's figures as PNG (see paper/figures.py); "
                        '--map synthetic: the synthetic downtown')
     _add_map_args(g)
@@ -377,10 +454,14 @@ def main(argv=None) -> int:
     if argv[:1] == ['vehicle']:
         from .mavlink.sim_vehicle import main as vehicle_main
         return vehicle_main(argv[1:])
+    if argv[:1] == ['sitl']:
+        from .mavlink.sitl import main as sitl_main
+        return sitl_main(argv[1:])
     ns = _parser().parse_args(argv)
     commands = {'plan': _cmd_plan, 'los': _cmd_los, 'regions': _cmd_regions,
                 'simplify': _cmd_simplify, 'scenario': _cmd_scenario, 'export': _cmd_export,
-                'upload': _cmd_upload, 'view': _cmd_view, 'figure': _cmd_figure}
+                'upload': _cmd_upload, 'view': _cmd_view, 'figure': _cmd_figure,
+                'fly': _cmd_fly}
     try:
         if ns.command in commands:
             return commands[ns.command](ns)
