@@ -43,7 +43,7 @@ from uav_priority_planner.core.scenario import random_users, roof_station_xy
 from uav_priority_planner.mavlink.sitl import home_from_plan, Sitl, sitl_missing_reason
 from uav_priority_planner.ros.bringup import graph_session
 from uav_priority_planner.ros.conversions import msg_to_plan
-from uav_priority_planner.ros.qos import EVENTS, LATCHED
+from uav_priority_planner.ros.qos import EVENTS, LATCHED, TRACK
 from uav_priority_planner.view.png import plot_flight
 
 pytestmark = pytest.mark.ros
@@ -81,7 +81,7 @@ def _fly(autopilot: str, folder):
     with graph_session(config, str(default_map_path()), 'udpout:127.0.0.1:9',
                        next_domain_id(), 'sitl_client') as (_graph, client):
         recorder = BagRecorder(client.node, folder / 'bag', {
-            'plan': (PlanMsg, LATCHED), 'vehicle_pose': (PoseStamped, EVENTS),
+            'plan': (PlanMsg, LATCHED), 'vehicle_pose': (PoseStamped, TRACK),
             'mission_progress': (MissionProgress, EVENTS)})
         try:
             client.wait_for_services(names=('register_users', 'upload_mission',

@@ -42,7 +42,7 @@ from .busy import Busy
 from .conversions import MAP_FRAME, msg_to_obstacle_map, msg_to_plan
 from .diagnostics import Diagnostics
 from .node_main import run_node
-from .qos import EVENTS, LATCHED
+from .qos import EVENTS, LATCHED, TRACK
 from ..core.config import Config
 from ..core.errors import InvalidInputError, UnsafePlanError
 from ..core.frames import mission_geodetic_to_enu
@@ -142,7 +142,7 @@ class MavlinkBridge(Node):
         self.create_subscription(PlanMsg, 'plan', self._on_plan, LATCHED)
         self.create_subscription(ObstacleMapMsg, 'obstacles', self._on_obstacles, LATCHED)
         self._progress_pub = self.create_publisher(MissionProgress, 'mission_progress', EVENTS)
-        self._pose_pub = self.create_publisher(PoseStamped, 'vehicle_pose', EVENTS)
+        self._pose_pub = self.create_publisher(PoseStamped, 'vehicle_pose', TRACK)
         # A group of its own, reentrant: goal and cancel requests are answered while an
         # upload runs (the node's executor is multi-threaded).
         self._action = ActionServer(

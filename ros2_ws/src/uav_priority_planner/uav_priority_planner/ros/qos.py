@@ -28,3 +28,11 @@ REPORTS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=REPORT_QUEUE_DEPTH,
 DIAGNOSTICS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=10,
                          reliability=ReliabilityPolicy.RELIABLE,
                          durability=DurabilityPolicy.VOLATILE)
+
+#: vehicle_pose: reliable, volatile, the last 1000 poses kept for slow readers. A SITL at
+#: speed-up 10 sends 100 poses per second of wall time; a recorder that fell behind by more
+#: than the 100 of EVENTS lost some (3028 of 3288 in one run), so the bridge publishes and
+#: a recorder subscribes with this depth.
+TRACK = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1000,
+                   reliability=ReliabilityPolicy.RELIABLE,
+                   durability=DurabilityPolicy.VOLATILE)
