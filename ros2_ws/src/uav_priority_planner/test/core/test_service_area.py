@@ -11,7 +11,7 @@ from uav_priority_planner.core.geometry.los import LosIndex
 from uav_priority_planner.core.link import d_max_m
 from uav_priority_planner.core.obstacles import CuboidSet
 from uav_priority_planner.core.scenario import random_users
-from uav_priority_planner.core.service_area import service_area_grid
+from uav_priority_planner.core.service_area import service_area_grid, valid_service_points
 from uav_priority_planner.core.synthetic import synthetic_downtown
 from uav_priority_planner.core.users import GroundUser
 
@@ -87,3 +87,26 @@ def test_region_rasterization_equals_the_literal_algorithm_3():
             assert exact.region is not None and paper.region is None
             assert np.array_equal(exact.mask, paper.mask), (user.user_id, altitude)
             assert np.array_equal(exact.grid_min_xy_m, paper.grid_min_xy_m)
+
+
+def test_a_margin_keeps_every_node_that_far_inside_the_service_region():
+    # The hand shadow of the tall box above: with a 3 m margin, every node still serves the
+    # user from anywhere within 3 m of it (checked with Algorithm 2 on a circle around each
+    # node), and the nodes are those of the plain grid that are that far inside.
+    cub = CuboidSet([[15.0, 0.0]], [10.0], [10.0], [0.0], [0.0], [40.0])
+    user = GroundUser('u', 0.0, 0.0, 0.0, 0.5)
+    los = LosIndex(cub)
+    plain = service_area_grid(user, LINK, 80.0, 5.0, los)
+    kept = service_area_grid(user, LINK, 80.0, 5.0, los, margin_m=3.0)
+    assert 0 < kept.mask.sum() < plain.mask.sum()
+    assert not (kept.mask & ~plain.mask).any()
+    d_max = d_max_m(0.5, LINK)
+    angle = np.linspace(0.0, 2.0 * math.pi, 16, endpoint=False)
+    ring = 2.99 * np.column_stack([np.cos(angle), np.sin(angle), np.zeros(16)])
+    nodes = kept.points_xyz_m
+    around = (nodes[:, None, :] + ring[None, :, :]).reshape(-1, 3)
+    assert valid_service_points(around, user, d_max, los).all()
+    tiny = service_area_grid(user, LINK, 80.0, 5.0, los, margin_m=500.0)
+    assert tiny.empty and 'service.margin_m' in tiny.reason
+    with pytest.raises(InvalidInputError, match='margin_m'):
+        service_area_grid(user, LINK, 80.0, 5.0, los, margin_m=-1.0)
