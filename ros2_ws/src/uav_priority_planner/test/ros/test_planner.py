@@ -5,6 +5,7 @@ import re
 import threading
 import time
 
+from action_msgs.msg import GoalStatus
 from builtin_interfaces.msg import Time
 import numpy as np
 import pytest
@@ -12,7 +13,7 @@ import rclpy
 from rclpy.context import Context
 from rclpy.executors import MultiThreadedExecutor
 from ros_domains import next_domain_id
-from uav_planner_msgs.action import PlanMission, UploadMission
+from uav_planner_msgs.action import FlyMission, PlanMission, UploadMission
 from uav_planner_msgs.msg import GroundUserArray, Plan as PlanMsg
 
 from uav_priority_planner.core import planning
@@ -178,3 +179,23 @@ def test_the_bridge_refuses_an_unsafe_plan_and_a_plan_it_cannot_check(nodes, tmp
     assert result.error_code == UploadMission.Result.ERROR_UNSAFE_PLAN and not result.success
     assert 'leg 1 ' in result.error_msg and 'obstacle tower' in result.error_msg
     assert result.items_sent == 0
+
+
+def test_fly_mission_needs_a_plan_and_a_vehicle_within_its_bound(nodes):
+    url = f'udpout:127.0.0.1:{free_udp_port()}'
+    client = nodes(lambda context: MavlinkBridge(url, context=context))
+    client.wait_for_services(names=['fly_mission'])
+    status, result = client.fly(timeout_s=2.0, wait_s=20.0)
+    assert result.error_code == FlyMission.Result.ERROR_INVALID_INPUT and not result.success
+    assert result.error_msg == 'no plan received yet' and status == GoalStatus.STATUS_ABORTED
+    publisher = client.node.create_publisher(PlanMsg, 'plan', LATCHED)
+    publisher.publish(_unsafe_plan_msg())
+    time.sleep(0.5)
+    # Nobody listens at the URL: no heartbeat within the bridge's heartbeat_timeout_s (3 s).
+    t0 = time.monotonic()
+    status, result = client.fly(timeout_s=5.0, wait_s=30.0)
+    assert result.error_code == FlyMission.Result.ERROR_NO_VEHICLE, result.error_msg
+    assert not result.success and result.track_samples == 0 and not result.landed
+    assert 'heartbeat' in result.error_msg and time.monotonic() - t0 < 15.0
+    _, bad = client.fly(profile='apm', wait_s=20.0)
+    assert bad.error_code == FlyMission.Result.ERROR_INVALID_INPUT and 'apm' in bad.error_msg
