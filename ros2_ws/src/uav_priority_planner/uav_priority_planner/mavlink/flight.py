@@ -57,8 +57,8 @@ from typing import Callable, Optional, Sequence
 
 import numpy as np
 
-from .upload import (_ask, _Failure, _Link, _mavutil, _mission_type_is, _open, parse_url,
-                     UploadConfig)
+from .upload import (_ask, _Failure, _Link, _mission_type_is, _open, enum_name,
+                     parse_url, UploadConfig)
 from ..core.errors import InvalidInputError
 from ..core.mission import check_profile
 from ..core.validate import integer, real
@@ -456,10 +456,7 @@ def _command(link: _Link, state: _State, command: int, params: Sequence[float],
 
 def _result_name(result: Optional[int]) -> str:
     """Return the MAV_RESULT name of ``result``, or 'no COMMAND_ACK'."""
-    if result is None:
-        return 'no COMMAND_ACK'
-    entry = _mavutil().mavlink.enums['MAV_RESULT'].get(result)
-    return entry.name if entry is not None else f'MAV_RESULT {result}'
+    return 'no COMMAND_ACK' if result is None else enum_name('MAV_RESULT', result)
 
 
 def _request_streams(link: _Link, state: _State, rates: dict) -> list:

@@ -84,7 +84,7 @@ import time
 from typing import Dict, List, Optional, Sequence, Tuple, Union
 
 from ..core.errors import InvalidInputError, PlannerError
-from ..core.mission import HomePosition
+from ..core.mission import home_position, HomePosition
 from ..core.validate import boolean, choice, integer, real
 
 #: The autopilots, named as the mission profiles of ``core.mission``.
@@ -586,19 +586,17 @@ def home_from_plan(plan) -> HomePosition:
     """
     Return the home of a SITL flying ``plan``: its charging station.
 
-    Latitude and longitude of the station's ENU position in the plan's frame, altitude AMSL
-    the origin's altitude plus the station's z.
+    That is the mission's own home (:func:`core.mission.home_position`: the station's
+    latitude and longitude in degE7, altitude AMSL the origin's altitude plus the station's
+    z), so that the vehicle boots where the mission's altitudes are relative to.
 
     Raises
     ------
     InvalidInputError
-        If the station's position is not finite.
+        If the plan makes no mission (its station is not finite, too few waypoints).
 
     """
-    from ..core.frames import enu_to_geodetic
-    x, y, z = plan.station_m
-    lat, lon, _alt = enu_to_geodetic(x, y, z, plan.origin)
-    return HomePosition(float(lat), float(lon), float(plan.origin.alt_m) + float(z))
+    return home_position(plan)
 
 
 # Sitls started and not stopped yet, stopped at interpreter exit.

@@ -229,8 +229,13 @@ def mission_result_name(code: int) -> str:
         A MISSION_ACK ``type``.
 
     """
-    entry = _mavutil().mavlink.enums['MAV_MISSION_RESULT'].get(code)
-    return entry.name if entry is not None else f'unknown MAV_MISSION_RESULT {code}'
+    return enum_name('MAV_MISSION_RESULT', code)
+
+
+def enum_name(enum: str, code: int) -> str:
+    """Return the name of value ``code`` of the MAVLink enum ``enum``, or 'unknown ENUM code'."""
+    entry = _mavutil().mavlink.enums[enum].get(code)
+    return entry.name if entry is not None else f'unknown {enum} {code}'
 
 
 def _result_text(code: int) -> str:

@@ -24,6 +24,7 @@
   progress on ``mission_progress``. It shares the one-at-a-time rule with uploads.
 """
 
+from functools import partial
 import math
 import threading
 import time
@@ -146,11 +147,11 @@ class MavlinkBridge(Node):
         # A group of its own, reentrant: goal and cancel requests are answered while an
         # upload runs (the node's executor is multi-threaded).
         self._action = ActionServer(
-            self, UploadMission, 'upload_mission', self._execute,
+            self, UploadMission, 'upload_mission', partial(self._exclusive, self._upload),
             goal_callback=self._on_goal, cancel_callback=lambda _goal: CancelResponse.ACCEPT,
             callback_group=ReentrantCallbackGroup())
         self._fly_action = ActionServer(
-            self, FlyMission, 'fly_mission', self._execute_fly,
+            self, FlyMission, 'fly_mission', partial(self._exclusive, self._fly),
             goal_callback=self._on_goal, cancel_callback=lambda _goal: CancelResponse.ACCEPT,
             callback_group=ReentrantCallbackGroup())
 
@@ -210,11 +211,26 @@ class MavlinkBridge(Node):
             return GoalResponse.REJECT
         return GoalResponse.ACCEPT
 
-    def _execute(self, goal_handle):
+    def _exclusive(self, body, goal_handle):
+        """Run an accepted goal's ``body`` and free the one-at-a-time claim afterwards."""
         try:
-            return self._upload(goal_handle)
+            return body(goal_handle)
         finally:
             self._busy.release()
+
+    def _mission(self, plan, profile: str) -> list:
+        """Return the mission items of ``plan`` for ``profile`` with the node's parameters."""
+        return mission_items_from_plan(
+            plan, self.get_parameter('acceptance_radius_m').value, profile=profile,
+            frame=self.get_parameter('frame').value, end=self.get_parameter('end').value)
+
+    def _publish_progress(self, kind: str, seq: int, total: int) -> None:
+        """Publish one vehicle event ('current' or 'reached') on ``mission_progress``."""
+        msg = MissionProgress(event=(MissionProgress.EVENT_CURRENT if kind == 'current'
+                                     else MissionProgress.EVENT_REACHED),
+                              seq=max(0, min(seq, 0xFFFF)), items_total=min(total, 0xFFFF))
+        msg.header.stamp = self.get_clock().now().to_msg()
+        self._progress_pub.publish(msg)
 
     def _upload(self, goal_handle):
         goal = goal_handle.request
@@ -244,10 +260,7 @@ class MavlinkBridge(Node):
         try:
             plan = msg_to_plan(self._plan_msg)
             report = require_safe(plan, obstacle_map, self._limits())
-            items = mission_items_from_plan(
-                plan, self.get_parameter('acceptance_radius_m').value,
-                profile=profile, frame=self.get_parameter('frame').value,
-                end=self.get_parameter('end').value)
+            items = self._mission(plan, profile)
         except UnsafePlanError as err:
             return fail(UploadMission.Result.ERROR_UNSAFE_PLAN, f'plan refused: {err}')
         except InvalidInputError as err:
@@ -301,12 +314,6 @@ class MavlinkBridge(Node):
         goal_handle.succeed()
         return result
 
-    def _execute_fly(self, goal_handle):
-        try:
-            return self._fly(goal_handle)
-        finally:
-            self._busy.release()
-
     def _fly(self, goal_handle):
         goal = goal_handle.request
         result = FlyMission.Result(flight_time_s=math.nan, battery_used_mah=math.nan,
@@ -325,9 +332,7 @@ class MavlinkBridge(Node):
             check_profile(profile)
             real(goal.timeout_s, 'timeout_s', unit='s')
             plan = msg_to_plan(self._plan_msg)
-            n_items = len(mission_items_from_plan(
-                plan, self.get_parameter('acceptance_radius_m').value, profile=profile,
-                frame=self.get_parameter('frame').value, end=self.get_parameter('end').value))
+            n_items = len(self._mission(plan, profile))
         except InvalidInputError as err:
             return fail(FlyMission.Result.ERROR_INVALID_INPUT, str(err))
         url = goal.url or self.get_parameter('vehicle_url').value
@@ -360,11 +365,7 @@ class MavlinkBridge(Node):
 
         def on_event(kind: str, seq: int, _t_s: float) -> None:
             state['current' if kind == 'current' else 'reached'] = seq
-            msg = MissionProgress(event=(MissionProgress.EVENT_CURRENT if kind == 'current'
-                                         else MissionProgress.EVENT_REACHED),
-                                  seq=max(0, min(seq, 0xFFFF)), items_total=min(n_items, 0xFFFF))
-            msg.header.stamp = self.get_clock().now().to_msg()
-            self._progress_pub.publish(msg)
+            self._publish_progress(kind, seq, n_items)
 
         config = FlightConfig(mission_timeout_s=timeout,
                               heartbeat_timeout_s=self.get_parameter('heartbeat_timeout_s').value)
@@ -398,16 +399,11 @@ class MavlinkBridge(Node):
     def _follow(self, url: str, duration_s: float, total: int, params: UploadConfig,
                 stop_requested) -> None:
         """Publish the vehicle's progress on ``mission_progress`` until the mission ends."""
-        kinds = {'current': MissionProgress.EVENT_CURRENT,
-                 'reached': MissionProgress.EVENT_REACHED}
         for event in follow_progress(url, duration_s, total, params, stop_requested):
             if event.kind == 'end':
                 self.get_logger().info(f'mission_progress: {event.message}')
                 return
-            msg = MissionProgress(event=kinds[event.kind], seq=max(0, min(event.seq, 0xFFFF)),
-                                  items_total=min(total, 0xFFFF))
-            msg.header.stamp = self.get_clock().now().to_msg()
-            self._progress_pub.publish(msg)
+            self._publish_progress(event.kind, event.seq, total)
 
 
 def main(args=None) -> int:
