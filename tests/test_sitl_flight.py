@@ -126,7 +126,8 @@ def flight(request, tmp_path_factory):
     report = check_flight(run['plan'], Track(t, xyz), LosIndex(run['map'].cuboids),
                           acceptance_radius_m=ACCEPTANCE_M, tolerance_m=TOLERANCE_M,
                           reached=list(zip(flown.reached_seq, flown.reached_t_s)),
-                          profile=autopilot, ground_band_m=GROUND_BAND_M)
+                          profile=autopilot, ground_band_m=GROUND_BAND_M,
+                          landing_tolerance_m=ACCEPTANCE_M + TOLERANCE_M)
     run.update(autopilot=autopilot, t=t, xyz=xyz, report=report)
     text = (f'## {autopilot} SITL (speed-up {SPEEDUP:g}): wall time {run["wall_s"]:.1f} s, '
             f'battery used {flown.battery_used_mah:.1f} mAh, '

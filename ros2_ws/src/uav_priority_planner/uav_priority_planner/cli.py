@@ -273,7 +273,8 @@ def _check_flown(plan, obstacle_map, record, acceptance_radius_m: float):
     report = check_flight(plan, track, LosIndex(obstacle_map.cuboids),
                           acceptance_radius_m=acceptance_radius_m,
                           tolerance_m=FLOWN_TOLERANCE_M, reached=record.reached_events(),
-                          profile=record.autopilot, ground_band_m=FLOWN_TOLERANCE_M)
+                          profile=record.autopilot, ground_band_m=FLOWN_TOLERANCE_M,
+                          landing_tolerance_m=acceptance_radius_m + FLOWN_TOLERANCE_M)
     return track, report
 
 

@@ -80,9 +80,10 @@ STEP_INSIDE_M = 0.01
 #: and 1 m of tracking error (an ArduCopter SITL flight passed a waypoint 1.07 m off, just
 #: outside a region whose edge the point was on).
 AUTOPILOT_SERVICE_MARGIN_M = 3.0
-#: A flown track reaches a waypoint within its acceptance radius + this [m], and lands on
-#: the station within this, horizontally and vertically (PX4 SIH's altitude estimate was
-#: 0.66 m above home after a touch-down).
+#: A flown track reaches a waypoint within its acceptance radius + this [m], lands on the
+#: station within the same horizontally (PX4 SIH landed 0.40 to 1.41 m off it in six
+#: flights) and within this of its height (PX4 SIH's altitude estimate was up to 1.16 m
+#: above home after a touch-down).
 FLOWN_TOLERANCE_M = 1.5
 
 # -- Optimizer comparisons ----------------------------------------------------------------
