@@ -111,7 +111,9 @@ def test_plan_is_made_valid_and_streamed(world):
     assert result.error_code == 0, result.error_msg
     plan = msg_to_plan(result.plan)
     assert len(plan.users) == N_USERS and all(u.served for u in plan.users)
-    check_plan(plan, world['obstacle_map'].cuboids, world['users'])
+    # Line of sight is checked against the exact model the planner received (the prisms): the
+    # cuboids are a cover, larger than the buildings, and would block sight the map allows.
+    check_plan(plan, world['obstacle_map'].prisms, world['users'])
     stages = [fb.stage for fb in world['feedback']]
     assert 'service_areas' in stages and stages[-1] == 'optimizing'
     assert world['feedback'][-1].iteration == world['feedback'][-1].iterations_total == 30
@@ -161,6 +163,9 @@ def test_bag_holds_what_was_published(world):
             msgs.setdefault(conn.topic, []).append(store.deserialize_cdr(raw, conn.msgtype))
     assert len(msgs['obstacles']) == 1
     assert len(msgs['obstacles'][0].cuboids) == len(world['obstacle_map'].cuboids)
+    # The Helsinki map has buildings: the message carries their exact convex pieces too.
+    assert world['obstacle_map'].buildings
+    assert len(msgs['obstacles'][0].prisms) == len(world['obstacle_map'].prisms) > 0
     assert [u.id for u in msgs['users'][-1].users] == sorted(u.user_id for u in world['users'])
     plan = world['result'].plan
     (bag_plan,) = msgs['plan']
@@ -312,7 +317,7 @@ def test_plan_goal_policy_and_cancel_returns_the_best_plan_so_far(world):
     plan = msg_to_plan(result.plan)
     # Earlier tests may have registered more users: plan for whoever is registered now.
     registered = [user_msg_to_core(u) for u in client.users_msg.users]
-    check_plan(plan, world['obstacle_map'].cuboids, registered)
+    check_plan(plan, world['obstacle_map'].prisms, registered)
     optimizing = [f for f in feedback if f.stage == 'optimizing']
     assert optimizing[-1].users_served == len(registered) == len(plan.users)
     assert plan.objective <= min(f.best_objective for f in optimizing
@@ -332,11 +337,13 @@ def test_every_node_reports_its_health_on_diagnostics(world):
     values = {name: {kv.key: kv.value for kv in s.values} for name, s in seen.items()}
     assert seen['/map_server'].level == DiagnosticStatus.OK
     assert values['/map_server']['cuboids'] == str(len(world['obstacle_map'].cuboids))
+    assert values['/map_server']['prisms'] == str(len(world['obstacle_map'].prisms))
     # The graph's registry keeps the users in memory: it warns that they would not survive.
     assert seen['/user_registry'].level == DiagnosticStatus.WARN
     assert int(values['/user_registry']['users']) >= N_USERS
     assert seen['/planner'].level == DiagnosticStatus.OK
     assert int(values['/planner']['users']) >= N_USERS
+    assert values['/planner']['prisms'] == str(len(world['obstacle_map'].prisms))
     assert float(values['/planner']['last_plan_age_s']) >= 0.0
     # The last upload of the tests before may have failed on purpose: the bridge says so.
     bridge = seen['/mavlink_bridge']
@@ -367,5 +374,5 @@ def test_automatic_replanning_follows_a_new_user(world):
     while time.monotonic() < deadline and 'late' not in [u.id for u in client.users_msg.users]:
         client.executor.spin_once(timeout_sec=0.1)
     registered = [user_msg_to_core(u) for u in client.users_msg.users]
-    check_plan(plan, world['obstacle_map'].cuboids, registered)
+    check_plan(plan, world['obstacle_map'].prisms, registered)
     assert next(u for u in plan.users if u.user_id == 'late').served

@@ -9,6 +9,7 @@ find_package(geometry_msgs REQUIRED)
 rosidl_generate_interfaces(${PROJECT_NAME}
   "msg/Cuboid.msg"
   "msg/ObstacleMap.msg"
+  "msg/Prism.msg"
   "msg/GroundUser.msg"
   "msg/GroundUserArray.msg"
   "msg/LinkBudget.msg"

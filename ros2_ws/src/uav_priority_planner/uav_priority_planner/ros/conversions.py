@@ -1,5 +1,6 @@
 """Message <-> core conversions, in one module: every node goes through these."""
 
+import array
 import math
 import typing
 
@@ -11,12 +12,13 @@ from std_msgs.msg import Header
 from uav_planner_msgs.action import PlanMission
 from uav_planner_msgs.msg import (Cuboid, GroundUser as GroundUserMsg, GroundUserArray,
                                   LinkBudget as LinkBudgetMsg, ObstacleMap as ObstacleMapMsg,
-                                  Plan as PlanMsg, PlannedUser as PlannedUserMsg, PlanWaypoint)
+                                  Plan as PlanMsg, PlannedUser as PlannedUserMsg, PlanWaypoint,
+                                  Prism)
 
 from ..core.config import LinkConfig
 from ..core.errors import InvalidInputError
 from ..core.frames import GeodeticOrigin
-from ..core.obstacles import CuboidSet, ObstacleMap
+from ..core.obstacles import CuboidSet, ObstacleMap, PrismSet
 from ..core.optimize.anytime import Progress
 from ..core.plan import Plan, PlannedUser, Waypoint
 from ..core.registry_store import short_id, StoredUser, UserReport
@@ -32,7 +34,13 @@ def _header(stamp: Time) -> Header:
 
 
 def obstacle_map_to_msg(obstacle_map: ObstacleMap, stamp: Time) -> ObstacleMapMsg:
-    """Convert a core ObstacleMap to its message."""
+    """
+    Convert a core ObstacleMap to its message: the cuboid cover and the exact prisms.
+
+    ``prisms`` is filled when the map's exact model is more than its cuboids (a map with
+    buildings, or one received with its prisms); a map made of cuboids only leaves it empty
+    (its prisms are its cuboids, which the receiver rebuilds: the message stays small).
+    """
     cub = obstacle_map.cuboids
     msg = ObstacleMapMsg(header=_header(stamp),
                          origin_latitude_deg=obstacle_map.origin.lat_deg,
@@ -49,11 +57,63 @@ def obstacle_map_to_msg(obstacle_map: ObstacleMap, stamp: Time) -> ObstacleMapMs
         msg.cuboids.append(Cuboid(pose=pose, size=Vector3(x=float(cub.length_m[i]),
                                                           y=float(cub.width_m[i]), z=top - base),
                                   building_id=cub.building_ids[i]))
+    prisms = obstacle_map.prisms
+    if prisms is not cub.prisms:
+        msg.prisms = prisms_to_msgs(prisms)
     return msg
 
 
+def prisms_to_msgs(prisms: PrismSet) -> typing.List[Prism]:
+    """Return each piece of ``prisms`` as a Prism message (vertices as given, bit for bit)."""
+    # One array.array per coordinate, sliced per piece: no per-vertex Python work.
+    x = array.array('d', np.ascontiguousarray(prisms.vertex_xy_m[:, 0]).tobytes())
+    y = array.array('d', np.ascontiguousarray(prisms.vertex_xy_m[:, 1]).tobytes())
+    start = prisms.piece_start.tolist()
+    return [Prism(building_id=bid, base_m=base, top_m=top, x_m=x[a:b], y_m=y[a:b])
+            for bid, base, top, a, b in zip(prisms.building_ids, prisms.base_m.tolist(),
+                                            prisms.top_m.tolist(), start[:-1], start[1:])]
+
+
+def msgs_to_prisms(msgs: typing.Sequence[Prism]) -> PrismSet:
+    """
+    Convert Prism messages to a PrismSet.
+
+    Raises
+    ------
+    InvalidInputError
+        If a prism is bad, naming its index: x_m and y_m of different lengths, a vertex not
+        finite, fewer than 3 vertices, a repeated vertex, a footprint not convex and
+        counter-clockwise, or heights outside 0 <= base < top <= MAX_OBSTACLE_HEIGHT_M.
+
+    """
+    count = np.array([len(p.x_m) for p in msgs], dtype=np.int64)
+    count_y = np.array([len(p.y_m) for p in msgs], dtype=np.int64)
+    bad = np.flatnonzero(count != count_y)
+    if bad.size:
+        i = int(bad[0])
+        raise InvalidInputError(f'prism {i}: x_m has {count[i]} entries but y_m has '
+                                f'{count_y[i]}: one pair per vertex')
+    start = np.concatenate([[0], np.cumsum(count)]).astype(np.int64)
+    xy = np.column_stack([np.concatenate([np.zeros(0)] + [np.asarray(p.x_m, dtype=float)
+                                                          for p in msgs]),
+                          np.concatenate([np.zeros(0)] + [np.asarray(p.y_m, dtype=float)
+                                                          for p in msgs])])
+    bad = np.flatnonzero(~np.isfinite(xy).all(axis=1))
+    if bad.size:
+        i = int(np.searchsorted(start, bad[0], side='right') - 1)
+        raise InvalidInputError(f'prism {i}: vertex {int(bad[0] - start[i])} is not finite')
+    return PrismSet(xy, start, np.array([p.base_m for p in msgs], dtype=float),
+                    np.array([p.top_m for p in msgs], dtype=float),
+                    tuple(p.building_id for p in msgs))
+
+
 def msg_to_obstacle_map(msg: ObstacleMapMsg) -> ObstacleMap:
-    """Convert an ObstacleMap message to the core type (raises InvalidInputError if bad)."""
+    """
+    Convert an ObstacleMap message to the core type (raises InvalidInputError if bad).
+
+    Non-empty ``prisms`` become the map's exact model (:attr:`ObstacleMap.prisms`); empty, the
+    cuboids are the prisms. A bad cuboid or prism is named by its index.
+    """
     n = len(msg.cuboids)
     center = np.zeros((n, 2))
     length, width, yaw, base, top = (np.zeros(n) for _ in range(5))
@@ -66,9 +126,10 @@ def msg_to_obstacle_map(msg: ObstacleMapMsg) -> ObstacleMap:
         top[i] = c.pose.position.z + c.size.z / 2.0
     cuboids = CuboidSet(center, length, width, yaw, base, top,
                         tuple(c.building_id for c in msg.cuboids))
+    prisms = msgs_to_prisms(msg.prisms) if len(msg.prisms) else None
     origin = GeodeticOrigin(msg.origin_latitude_deg, msg.origin_longitude_deg,
                             msg.origin_altitude_m)
-    return ObstacleMap(origin, cuboids, msg.source)
+    return ObstacleMap(origin, cuboids, msg.source, exact_prisms=prisms)
 
 
 def user_msg_to_core(msg: GroundUserMsg) -> GroundUser:

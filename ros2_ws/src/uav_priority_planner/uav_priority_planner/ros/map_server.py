@@ -1,4 +1,4 @@
-"""``map_server``: load a map file and publish its obstacles as cuboids on ``obstacles``."""
+"""``map_server``: load a map file and publish its cuboids and prisms on ``obstacles``."""
 
 from rcl_interfaces.msg import ParameterDescriptor
 from rclpy.node import Node
@@ -44,7 +44,8 @@ class MapServer(Node):
         Diagnostics(self, self._health)
         self.get_logger().info(
             f'{path}: {cover.buildings} buildings as {cover.cuboids} cuboids '
-            f'(+{cover.over_coverage_pct:.1f} % footprint area), origin '
+            f'(+{cover.over_coverage_pct:.1f} % footprint area) and '
+            f'{len(self.obstacle_map.prisms)} prisms, origin '
             f'{self.obstacle_map.origin.lat_deg:.6f}, {self.obstacle_map.origin.lon_deg:.6f}')
 
     def _health(self) -> tuple:
@@ -52,6 +53,7 @@ class MapServer(Node):
         origin = self.obstacle_map.origin
         return ('ok', 'map loaded', {
             'map_file': self._path, 'buildings': cover.buildings, 'cuboids': cover.cuboids,
+            'prisms': len(self.obstacle_map.prisms),
             'origin_lat_deg': f'{origin.lat_deg:.7f}', 'origin_lon_deg': f'{origin.lon_deg:.7f}',
             'tallest_m': f'{self.obstacle_map.tallest_m():.1f}'})
 

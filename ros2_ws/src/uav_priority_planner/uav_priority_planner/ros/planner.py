@@ -104,7 +104,8 @@ class Planner(Node):
             self.get_logger().error(f'obstacles: ignoring an invalid map: {err}')
             return
         self._dirty = True
-        self.get_logger().info(f'obstacle map: {len(self._map.cuboids)} cuboids')
+        self.get_logger().info(f'obstacle map: {len(self._map.cuboids)} cuboids, '
+                               f'{len(self._map.prisms)} prisms')
         self._markers_pub.publish(map_markers(self._map.cuboids,
                                               self.get_clock().now().to_msg()))
 
@@ -126,7 +127,9 @@ class Planner(Node):
         self._dirty = True
 
     def _health(self) -> tuple:
-        values = {'cuboids': len(self._map.cuboids) if self._map else 0,
+        obstacle_map = self._map
+        values = {'cuboids': len(obstacle_map.cuboids) if obstacle_map else 0,
+                  'prisms': len(obstacle_map.prisms) if obstacle_map else 0,
                   'users': len(self._users), 'planning': self._busy.running}
         if self._last is not None:
             values.update(last_plan_age_s=f'{time.monotonic() - self._last[0]:.1f}',
