@@ -123,7 +123,7 @@ def flight(request, tmp_path_factory):
     assert flown.success, f'{autopilot}: {flown.error_msg}'
     t = np.array(flown.track_t_s)
     xyz = np.array([(p.x, p.y, p.z) for p in flown.track_m])
-    report = check_flight(run['plan'], Track(t, xyz), LosIndex(run['map'].cuboids),
+    report = check_flight(run['plan'], Track(t, xyz), LosIndex(run['map'].prisms),
                           acceptance_radius_m=ACCEPTANCE_M, tolerance_m=TOLERANCE_M,
                           reached=list(zip(flown.reached_seq, flown.reached_t_s)),
                           profile=autopilot, ground_band_m=GROUND_BAND_M,

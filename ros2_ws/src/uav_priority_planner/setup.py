@@ -23,7 +23,7 @@ setup(
     license='Apache-2.0',
     entry_points={
         'console_scripts': [
-            'uav-planner = uav_priority_planner.cli:main',
+            'uav-planner = uav_priority_planner.cli:console_main',
             'map_server = uav_priority_planner.ros.map_server:main',
             'user_registry = uav_priority_planner.ros.user_registry:main',
             'planner = uav_priority_planner.ros.planner:main',

@@ -61,7 +61,7 @@ def problem(seed, n_users=8, **planner):
     obstacle_map, users = scene(seed=seed, n_users=n_users)
     cfg = config(seed=seed, **planner)
     vehicle = vehicle_of(cfg, obstacle_map)
-    los = LosIndex(obstacle_map.cuboids)
+    los = LosIndex(obstacle_map.prisms)
     areas = [service_area_grid(u, cfg.link, vehicle.altitude_m, cfg.service_area.grid_spacing_m,
                                los) for u in users]
     return Problem([a for a in areas if not a.empty], vehicle, cfg.planner.iw, los), cfg
@@ -110,7 +110,7 @@ def check(tour, pb):
     """Run :func:`check_tour` with the problem's quantities."""
     v = pb.vehicle
     check_tour(tour, list(pb.areas), np.array(v.station_m), v.altitude_m, v.speed_mps, pb.iw,
-               pb.los.cuboids)
+               pb.los.prisms)
 
 
 def check_tour(tour, areas, station, altitude, speed, iw, cuboids):

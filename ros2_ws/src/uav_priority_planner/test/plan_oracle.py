@@ -1,8 +1,9 @@
 """
 Independent checks for tests: a brute-force LoS oracle and a plan checker.
 
-The LoS oracle samples the segment densely and tests each sample against every cuboid with
-shapely's point-in-polygon and the height range: it shares no code with the slab test.
+The LoS oracle samples the segment densely and tests each sample against every obstacle (a
+cuboid, or a convex piece of a footprint) with shapely's point-in-polygon and the height
+range: it shares no code with the exact test.
 """
 
 import math
@@ -11,13 +12,13 @@ import numpy as np
 import shapely
 
 
-def sampled_blocked(a, b, cuboids, samples: int = 4001, shrink_m: float = 0.0) -> bool:
-    """Return True if a sample of segment a-b lies inside a cuboid (shrunk by shrink_m)."""
+def sampled_blocked(a, b, obstacles, samples: int = 4001, shrink_m: float = 0.0) -> bool:
+    """Return True if a sample of segment a-b lies inside an obstacle (shrunk by shrink_m)."""
     a = np.asarray(a, dtype=float)
     b = np.asarray(b, dtype=float)
     s = np.linspace(0.0, 1.0, samples)
     pts = a + s[:, None] * (b - a)
-    for poly, z0, z1 in zip(cuboids.footprints(), cuboids.base_m, cuboids.top_m):
+    for poly, z0, z1 in zip(obstacles.footprints(), obstacles.base_m, obstacles.top_m):
         if shrink_m:
             poly = poly.buffer(-shrink_m)
             z0, z1 = z0 + shrink_m, z1 - shrink_m
@@ -29,7 +30,7 @@ def sampled_blocked(a, b, cuboids, samples: int = 4001, shrink_m: float = 0.0) -
     return False
 
 
-def check_plan(plan, cuboids, users, speed_tol_s: float = 1e-6) -> None:
+def check_plan(plan, obstacles, users, speed_tol_s: float = 1e-6) -> None:
     """
     Assert that a plan is self-consistent and physically valid, recomputing everything.
 
@@ -37,7 +38,8 @@ def check_plan(plan, cuboids, users, speed_tol_s: float = 1e-6) -> None:
       hovering at the waypoints before; each waypoint hovers for the dwell times of the
       users served there at a stop, and a user with a dwell time is never served en route;
     - each served user: its service point is a waypoint (or on the path), within d_max of
-      the user, with no sample of the UAV-user segment inside a cuboid shrunk by 1 cm;
+      the user, with no sample of the UAV-user segment inside an obstacle (a CuboidSet or
+      the exact PrismSet) shrunk by 1 cm;
     - objective = sum w^iw t over served users; mission_time = last waypoint time;
       feasible implies mission_time <= t_max.
     """
@@ -73,7 +75,7 @@ def check_plan(plan, cuboids, users, speed_tol_s: float = 1e-6) -> None:
         assert np.allclose(w.position(), pu.service_xyz_m, atol=1e-9)
         d = np.linalg.norm(w.position() - user.position())
         assert d <= pu.d_max_m + 1e-9, f'{pu.user_id}: {d} m > d_max {pu.d_max_m} m'
-        assert not sampled_blocked(w.position(), user.position(), cuboids, shrink_m=0.01), \
+        assert not sampled_blocked(w.position(), user.position(), obstacles, shrink_m=0.01), \
             f'{pu.user_id}: no line of sight from its service point'
         objective += pu.w ** plan.iw * pu.t_s
     assert math.isclose(objective, plan.objective, rel_tol=1e-9, abs_tol=1e-9)

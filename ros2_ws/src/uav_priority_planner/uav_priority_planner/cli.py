@@ -15,7 +15,7 @@ recorded in every output.
 """
 
 import argparse
-import csv
+import os
 import sys
 import time
 
@@ -25,8 +25,6 @@ from .core.config import load_config
 from .core.errors import InvalidInputError, PlannerError
 from .core.frames import GeodeticOrigin
 from .core.maps import default_map_path, load_map
-from .core.plan import plan_summary
-from .core.planning import plan_mission
 from .core.users_io import read_users
 from .paper.options import add_figure_arguments
 
@@ -66,6 +64,8 @@ def _load_map(ns, config):
 
 
 def _cmd_plan(ns) -> int:
+    from .core.plan import plan_summary
+    from .core.planning import plan_mission
     overrides = {'planner.iw': ns.iw, 'uav.altitude_m': ns.altitude_m, 'planner.seed': ns.seed,
                  'planner.method': ns.method, 'planner.time_limit_s': ns.time_limit_s,
                  'planner.iterations': ns.iterations}
@@ -94,47 +94,43 @@ def _cmd_plan(ns) -> int:
     return 0 if result.plan.feasible else 3
 
 
-def _read_segments(path) -> np.ndarray:
-    """Read rows x0,y0,z0,x1,y1,z1 [m] (an optional header row; # comments)."""
-    try:
-        with open(path, encoding='utf-8') as src:
-            rows = [r for r in csv.reader(src) if r and not r[0].lstrip().startswith('#')]
-    except OSError as err:
-        raise InvalidInputError(f'segments file {path}: cannot read: {err.strerror}') from err
-    if rows and rows[0][0].strip().lower() == 'x0':
-        rows = rows[1:]
-    out = np.zeros((len(rows), 6))
-    for i, row in enumerate(rows, start=1):
-        if len(row) != 6:
-            raise InvalidInputError(f'segments file {path}, row {i}: expected 6 numbers '
-                                    f'x0,y0,z0,x1,y1,z1, got {len(row)}')
-        try:
-            out[i - 1] = [float(v) for v in row]
-        except ValueError as err:
-            raise InvalidInputError(f'segments file {path}, row {i}: {err}') from err
-        if not np.all(np.isfinite(out[i - 1])):
-            raise InvalidInputError(f'segments file {path}, row {i}: coordinates must be finite')
-    return out
+def _load_prisms(ns, config):
+    """Load only the exact model of the map of ``ns`` (no cuboid cover), as ``_load_map``."""
+    from .core.maps import load_prisms
+    origin = ns.origin if ns.origin is not None else config.origin.geodetic()
+    prisms, map_origin, source = load_prisms(ns.map or default_map_path(), config.buildings,
+                                             origin)
+    print(f'map {source}: {len(set(prisms.building_ids))} buildings as {len(prisms)} convex '
+          f'prisms', file=sys.stderr)
+    print(f'origin {map_origin.lat_deg:.7f}, {map_origin.lon_deg:.7f}, {map_origin.alt_m:.1f} m '
+          f'({"given" if origin is not None else "centre of the map"})', file=sys.stderr)
+    return prisms, map_origin, source
 
 
 def _cmd_los(ns) -> int:
+    from concurrent.futures import ThreadPoolExecutor
+
     from .core.geometry.los import LosIndex
+    from .core.segments_io import read_segments, write_blocked
     config = load_config(ns.config)
-    segments = _read_segments(ns.segments)
-    obstacle_map = _load_map(ns, config)
+    # The file is parsed (mostly without the GIL) while the map loads and the index builds.
+    with ThreadPoolExecutor(max_workers=1) as pool:
+        reading = pool.submit(read_segments, ns.segments)
+        try:
+            prisms, o, source = _load_prisms(ns, config)
+            index = LosIndex(prisms)
+        except PlannerError:
+            reading.result()       # a bad segments file is reported first, as before
+            raise
+        segments = reading.result()
     t0 = time.monotonic()
-    blocked = LosIndex(obstacle_map.cuboids).blocked(segments[:, :3], segments[:, 3:])
+    xyz = segments.xyz_m
+    blocked = index.blocked(xyz[:, :3], xyz[:, 3:])
     elapsed = time.monotonic() - t0
-    o = obstacle_map.origin
-    with open(ns.out, 'w', newline='', encoding='utf-8') as out:
-        out.write(f'# map frame ENU [m], origin lat_deg={o.lat_deg!r} lon_deg={o.lon_deg!r} '
-                  f'alt_m={o.alt_m!r}; map {obstacle_map.source}\n')
-        writer = csv.writer(out)
-        writer.writerow(['x0', 'y0', 'z0', 'x1', 'y1', 'z1', 'blocked'])
-        for seg, b in zip(segments, blocked):
-            writer.writerow([repr(float(v)) for v in seg] + [int(b)])
-    print(f'{len(segments)} segments, {int(blocked.sum())} blocked, against '
-          f'{len(obstacle_map.cuboids)} cuboids in {elapsed:.3f} s; wrote {ns.out}')
+    write_blocked(ns.out, f'map frame ENU [m], origin lat_deg={o.lat_deg!r} '
+                  f'lon_deg={o.lon_deg!r} alt_m={o.alt_m!r}; map {source}', segments, blocked)
+    print(f'{len(xyz)} segments, {int(blocked.sum())} blocked, against {len(prisms)} prisms '
+          f'in {elapsed:.3f} s; wrote {ns.out}')
     return 0
 
 
@@ -147,32 +143,32 @@ def _cmd_regions(ns) -> int:
     from .core.link import d_max_m
     from .core.regions import service_region
     config = load_config(ns.config, {'uav.altitude_m': ns.altitude_m})
-    obstacle_map = _load_map(ns, config)
-    users = read_users(ns.users, obstacle_map.origin)
-    origin = obstacle_map.origin
+    prisms, origin, source = _load_prisms(ns, config)
+    users = read_users(ns.users, origin)
 
     def to_wgs84(coords):
         lat, lon, _ = enu_to_geodetic(coords[:, 0], coords[:, 1], np.zeros(len(coords)), origin)
         return np.column_stack([lon, lat])
 
+    regions = [service_region(user, float(d_max_m(user.w, config.link)), ns.altitude_m, prisms)
+               for user in users]
+    # Every region's vertices to WGS84 in one call, written as GeoJSON by GEOS (its writer
+    # gives each coordinate's shortest round-trip digits, as json does) in one call too.
+    geoms = shapely.transform(np.array([r.polygon for r in regions], dtype=object), to_wgs84)
+    texts = shapely.to_geojson(geoms)
     features = []
-    for user in users:
-        region = service_region(user, float(d_max_m(user.w, config.link)), ns.altitude_m,
-                                obstacle_map.cuboids)
-        geom = shapely.transform(region.polygon, to_wgs84)
-        features.append({'type': 'Feature', 'geometry': shapely.geometry.mapping(geom)
-                         if not geom.is_empty else None,
-                         'properties': {'id': user.user_id, 'w': user.w,
-                                        'd_max_m': region.d_max_m,
-                                        'radius_m': region.radius_m,
-                                        'area_m2': region.area_m2, 'reason': region.reason}})
+    for user, region, geom, text in zip(users, regions, geoms, texts):
+        props = json.dumps({'id': user.user_id, 'w': user.w, 'd_max_m': region.d_max_m,
+                            'radius_m': region.radius_m, 'area_m2': region.area_m2,
+                            'reason': region.reason})
+        features.append(f'{{"type": "Feature", "geometry": '
+                        f'{"null" if geom.is_empty else text}, "properties": {props}}}')
         print(f'{user.user_id}: w={user.w:.2f} d_max={region.d_max_m:.1f} m '
               f'area={region.area_m2:.0f} m2' + (f' ({region.reason})' if region.reason else ''))
+    head = json.dumps({'type': 'FeatureCollection', 'altitude_m': ns.altitude_m,
+                       'origin': origin.to_dict(), 'map': source})
     with open(ns.out, 'w', encoding='utf-8') as out:
-        json.dump({'type': 'FeatureCollection', 'altitude_m': ns.altitude_m,
-                   'origin': origin.to_dict(), 'map': obstacle_map.source,
-                   'features': features}, out)
-        out.write('\n')
+        out.write(f'{head[:-1]}, "features": [{", ".join(features)}]}}\n')
     print(f'wrote {len(features)} regions at {ns.altitude_m} m to {ns.out}')
     return 0
 
@@ -270,7 +266,7 @@ def _check_flown(plan, obstacle_map, record, acceptance_radius_m: float):
     from .core.flight_check import check_flight
     from .core.geometry.los import LosIndex
     track = record.track(plan.origin, plan.station_m[2])
-    report = check_flight(plan, track, LosIndex(obstacle_map.cuboids),
+    report = check_flight(plan, track, LosIndex(obstacle_map.prisms),
                           acceptance_radius_m=acceptance_radius_m,
                           tolerance_m=FLOWN_TOLERANCE_M, reached=record.reached_events(),
                           profile=record.autopilot, ground_band_m=FLOWN_TOLERANCE_M,
@@ -473,5 +469,27 @@ def main(argv=None) -> int:
         return 2
 
 
+#: Commands whose process ends without the interpreter's teardown (see console_main).
+_FAST_EXIT = ('los', 'regions')
+
+
+def console_main() -> None:
+    """
+    Run ``uav-planner`` as a program (the console script) and exit with its code.
+
+    ``los`` and ``regions`` then end the process with ``os._exit`` once their output is
+    written and stdout and stderr are flushed: the interpreter's teardown of numba's and
+    pandas' state takes 0.6-0.9 s, a third of a ``los`` run on a million segments, and
+    frees nothing these commands still need (they start no thread or process that outlives
+    them, and write their files through closed ``with`` blocks).
+    """
+    rc = main()
+    if sys.argv[1:2] and sys.argv[1] in _FAST_EXIT:
+        sys.stdout.flush()
+        sys.stderr.flush()
+        os._exit(rc)
+    sys.exit(rc)
+
+
 if __name__ == '__main__':
-    sys.exit(main())
+    console_main()

@@ -61,7 +61,7 @@ def run_demo(out_dir: str, n_users: int = 12, seed: int = 0) -> int:
     if plan is None:
         return 1
     plan.write_json(out / 'plan.json')
-    los = LosIndex(obstacle_map.cuboids)
+    los = LosIndex(obstacle_map.prisms)
     areas = [service_area_grid(u, config.link, plan.altitude_m, config.service_area.grid_spacing_m,
                                los) for u in users]
     from .view.png import plot_plan

@@ -50,6 +50,8 @@ def straight_plan(obstacle_map, users, config):
     Algorithm 6 with a fixed iteration count and no binding time limit, so that the plan
     (and so which legs cross a tower) is the same on a loaded machine: the anytime default
     under a time limit found a plan whose legs all missed the tower on one run of the CI.
+    Line of sight against the cuboid cover, as it was then (with the exact prisms the
+    service points move, and on Abu Dhabi the straight legs happen to miss the tower).
     """
     config = dataclasses.replace(config, planner=dataclasses.replace(
         config.planner, method='alg6', iterations=STRAIGHT_ITERATIONS, time_limit_s=600.0))

@@ -17,7 +17,7 @@ def test_alg6_plan_passes_the_independent_checker():
     result = plan_mission(obstacle_map, users, config())
     assert result.success and result.plan is not None
     plan = result.plan
-    check_plan(plan, obstacle_map.cuboids, users)
+    check_plan(plan, obstacle_map.prisms, users)
     assert plan.feasible and all(u.served for u in plan.users)
     assert plan.altitude_m == pytest.approx(obstacle_map.tallest_m() + 10.0)
     assert plan.waypoints[1].z_m == plan.altitude_m        # climbs vertically first
@@ -28,7 +28,7 @@ def test_the_default_altitudes_are_just_above_the_roofs_and_the_ceiling():
     cfg = config()
     cfg = dataclasses.replace(cfg, uav=dataclasses.replace(cfg.uav, altitude_rule='ceiling'))
     plan = plan_mission(obstacle_map, users, cfg).plan
-    check_plan(plan, obstacle_map.cuboids, users)
+    check_plan(plan, obstacle_map.prisms, users)
     # Every box is under the ceiling: the low level clears the tallest by 5 m + 2 cm.
     low = obstacle_map.tallest_m() + 5.02
     assert plan.altitude_m == pytest.approx(low)
@@ -41,7 +41,7 @@ def test_the_default_altitudes_are_just_above_the_roofs_and_the_ceiling():
     cfg = dataclasses.replace(cfg, planner=dataclasses.replace(cfg.planner, method='default',
                                                                time_limit_s=5.0))
     again = plan_mission(obstacle_map, users, cfg, warm_start=plan).plan
-    check_plan(again, obstacle_map.cuboids, users)
+    check_plan(again, obstacle_map.prisms, users)
     assert all(u.served for u in again.users)
 
 
@@ -60,7 +60,7 @@ def test_alg6_serves_some_low_priority_users_en_route_and_is_deterministic():
     b = plan_mission(obstacle_map, users, config(seed=4, iterations=60)).plan
     assert a.to_json_dict()['waypoints'] == b.to_json_dict()['waypoints']
     assert a.objective == b.objective
-    check_plan(a, obstacle_map.cuboids, users)
+    check_plan(a, obstacle_map.prisms, users)
     en_route = [u for u in a.users if u.en_route]
     # En-route users are drawn only from the lower-priority half.
     median = sorted(u.w for u in users)[len(users) // 2 - 1]
@@ -79,7 +79,7 @@ def test_users_without_service_area_are_reported_not_planned():
     assert all('indoor' not in w.serves for w in plan.waypoints)
     assert plan.feasible                        # every user that can be served is served
     assert 'indoor' in result.message
-    check_plan(plan, obstacle_map.cuboids, users + [inside])
+    check_plan(plan, obstacle_map.prisms, users + [inside])
 
 
 def test_energy_budget_too_small_is_reported_infeasible():
@@ -104,7 +104,7 @@ def test_energy_drops_the_lowest_priorities_until_the_rest_fits():
     plan = result.plan
     assert result.status == 'energy_limited' and not plan.feasible
     assert plan.mission_time_s <= t_max
-    check_plan(plan, obstacle_map.cuboids, users)
+    check_plan(plan, obstacle_map.prisms, users)
     served = [u for u in plan.users if u.served]
     dropped = [u for u in plan.users if not u.served]
     assert served and dropped
@@ -131,7 +131,7 @@ def test_ga_method_through_plan_mission_passes_the_checker():
                              'planner.seed': 2})
     result = plan_mission(obstacle_map, users, cfg)
     assert result.success and result.plan.method == 'ga'
-    check_plan(result.plan, obstacle_map.cuboids, users)
+    check_plan(result.plan, obstacle_map.prisms, users)
     assert result.plan.feasible and all(u.served for u in result.plan.users)
 
 
@@ -141,7 +141,7 @@ def test_alg5_with_the_paper_milp_equals_alg5_with_the_exact_dp():
     for solver in ('dp', 'milp_flow', 'milp_bigm'):
         cfg = config(method='alg5', order_solver=solver, iterations=4, seed=6)
         plans[solver] = plan_mission(obstacle_map, users, cfg).plan
-        check_plan(plans[solver], obstacle_map.cuboids, users)
+        check_plan(plans[solver], obstacle_map.prisms, users)
         assert not any(u.en_route for u in plans[solver].users)   # Alg. 5 excludes no one
     for solver in ('milp_flow', 'milp_bigm'):
         assert plans[solver].objective == pytest.approx(plans['dp'].objective, rel=1e-6)
@@ -152,6 +152,6 @@ def test_default_method_through_plan_mission_passes_the_checker_and_beats_alg6()
     default = plan_mission(obstacle_map, users, config(method='default', iterations=20)).plan
     alg6 = plan_mission(obstacle_map, users, config(method='alg6', iterations=40)).plan
     assert default.method == 'default'
-    check_plan(default, obstacle_map.cuboids, users)
+    check_plan(default, obstacle_map.prisms, users)
     assert default.feasible and all(u.served for u in default.users)
     assert default.objective <= alg6.objective

@@ -547,8 +547,8 @@ def test_bad_arguments_are_rejected():
     user = GroundUser('u', 0, 0, 0, 0.5)
     cub = CuboidSet.empty()
     for kwargs in ({'d_max_m': 0.0}, {'d_max_m': math.nan}, {'altitude_m': math.inf},
-                   {'wall_clearance_m': -1.0}, {'cuboids': [1, 2]}):
-        args = {'user': user, 'd_max_m': 300.0, 'altitude_m': 80.0, 'cuboids': cub, **kwargs}
+                   {'wall_clearance_m': -1.0}, {'obstacles': [1, 2]}):
+        args = {'user': user, 'd_max_m': 300.0, 'altitude_m': 80.0, 'obstacles': cub, **kwargs}
         with pytest.raises(InvalidInputError):
             service_region(**args)
     reg = service_region(user, 300.0, 80.0, cub)

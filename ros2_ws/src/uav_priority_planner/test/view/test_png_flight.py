@@ -49,7 +49,7 @@ def read_png(path):
 def test_plot_flight_writes_a_png(planned, tmp_path):
     obstacle_map, plan = planned
     track = flown_like(plan)
-    report = check_flight(plan, track, LosIndex(obstacle_map.cuboids), acceptance_radius_m=2.0,
+    report = check_flight(plan, track, LosIndex(obstacle_map.prisms), acceptance_radius_m=2.0,
                           tolerance_m=1.0)
     assert all(w.reached for w in report.waypoints)
     assert any(u.served for u in report.users)
@@ -63,7 +63,7 @@ def test_plot_flight_of_a_vehicle_that_never_leaves(planned, tmp_path):
     obstacle_map, plan = planned
     st = np.array(plan.station_m)
     track = Track([0.0, 10.0], [st, st])
-    report = check_flight(plan, track, LosIndex(obstacle_map.cuboids), acceptance_radius_m=2.0,
+    report = check_flight(plan, track, LosIndex(obstacle_map.prisms), acceptance_radius_m=2.0,
                           tolerance_m=1.0)
     assert not any(w.reached for w in report.waypoints)
     out = tmp_path / 'grounded.png'

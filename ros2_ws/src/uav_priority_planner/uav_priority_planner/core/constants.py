@@ -16,11 +16,12 @@ one: after changing such a value, touch the kernel module (or delete its ``__pyc
 
 Touching counts as blocked in both line-of-sight models, each with its own band:
 
-- The LoS test (geometry/los.py, geometry/los_kernel.py) inflates every cuboid by
-  ``LOS_TOLERANCE_M`` on every side; a segment that meets the inflated closed box is
-  blocked, so contact, and a miss by less than 1e-6 m, is blocked.
-- The exact service regions (regions.py) use the cuboids as they are: a shadow is the set of
-  UAV positions whose segment meets the closed box, and a region's boundary (where the
+- The LoS test (geometry/los.py, geometry/los_kernel.py) inflates every prism (a convex
+  piece of a footprint, or a cuboid) by ``LOS_TOLERANCE_M`` on every side; a segment that
+  meets the inflated closed prism is blocked, so contact, and a miss by less than 1e-6 m, is
+  blocked.
+- The exact service regions (regions.py) use the prisms as they are: a shadow is the set of
+  UAV positions whose segment meets the closed prism, and a region's boundary (where the
   segment touches) is not served (``rasterize`` leaves out nodes within ``RASTER_EPS_M`` of
   it, ``first_entry`` steps inside). They share ``LOS_TOLERANCE_M`` only as the least wall
   clearance of a user. So the two agree except in a band of about ``LOS_TOLERANCE_M``
@@ -29,11 +30,11 @@ Touching counts as blocked in both line-of-sight models, each with its own band:
   nodes within ``BOUNDARY_CHECK_M`` of a region's boundary with it, and the default solver
   keeps its points ``POINT_MARGIN_M`` inside a region and re-checks them with it.
 
-Inflating the regions' cuboids by ``LOS_TOLERANCE_M`` as well would give one band, but it
+Inflating the regions' prisms by ``LOS_TOLERANCE_M`` as well would give one band, but it
 moves every shadow boundary, hence the refined service points and the plans (tried: 9 of
 the 21 fixed-seed reference plans changed, most in the 6th digit of the objective, one by
 6 %, the search taking another path), and the result would still be checked with the LoS
-test; so the regions keep the exact cuboids.
+test; so the regions keep the exact prisms.
 """
 
 #: Speed of light in vacuum [m/s].
@@ -43,11 +44,11 @@ BOLTZMANN_J_PER_K = 1.380649e-23
 
 # -- Line of sight ------------------------------------------------------------------------
 
-#: Line-of-sight tolerance [m]. Every obstacle is inflated by this much before a segment is
+#: Line-of-sight tolerance [m]. Every prism is inflated by this much before a segment is
 #: tested against it, so a segment that touches a face, an edge or a corner (within rounding)
 #: counts as blocked (see the module docstring for the service regions).
 LOS_TOLERANCE_M = 1e-6
-#: Extra growth of every cuboid in the compiled LoS prefilter only (grid cells, cell tops, the
+#: Extra growth of every prism in the compiled LoS prefilter only (grid cells, cell tops, the
 #: clip to the obstacles' bounds) [m]; far above float64 rounding at city coordinates
 #: (< 1e-9 m), so the prefilter never drops a pair that the exact test would find blocked.
 LOS_PREFILTER_PAD_M = 1e-3
@@ -130,6 +131,9 @@ AXIS_ALIGN_TOL = 1e-12
 AREA_SUM_REL_TOL = 1e-9
 #: ... plus this much [m^2] (GEOS can drop a part; rounding moves the sum a little).
 AREA_SUM_ABS_M2 = 1e-12
+#: A convex piece of a footprint may turn right at a vertex by at most this sine [-]:
+#: straight to rounding (collinear vertices of the source footprint are kept).
+CONVEX_SINE_TOL = 1e-9
 #: A union of polygons is accepted when it covers every input grown by this fraction of the
 #: inputs' extent [-]; it is also the snapping grid of the last attempt (checked within ten
 #: grid cells).

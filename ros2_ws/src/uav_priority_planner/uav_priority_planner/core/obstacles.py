@@ -1,24 +1,37 @@
 """
-Obstacle model: buildings (footprint prisms) and the oriented cuboids that cover them.
+Obstacle model: buildings (footprint prisms), their exact convex pieces, and a cuboid cover.
 
 All coordinates are in the map's local ENU frame, metres. A building is a vertical prism
-(footprint polygon, base height, top height). The planner works on oriented cuboids
-(centre, length, width, yaw, base, top); each building is covered by a few cuboids whose
-union contains its footprint (:mod:`.cover`), so the cuboid model never invents a line of
-sight. ``ObstacleMap.cover_stats`` says how much larger the cover is than the footprints.
+(footprint polygon, base height, top height). Two models are derived from the buildings, each
+for the questions it answers without error in the unsafe direction:
+
+- :class:`PrismSet`, the exact model: each footprint split into convex pieces that tile it
+  (:mod:`.convex`). Line of sight and the service regions use it, so they neither invent
+  nor lose a line of sight.
+- :class:`CuboidSet`, the conservative model: each footprint covered by a few oriented
+  cuboids (centre, length, width, yaw, base, top) whose union contains it (:mod:`.cover`).
+  The ``obstacles`` topic publishes it, and flying uses it (the clearance check, the transit
+  graph, the keep-out zones), so the vehicle never flies where a building could be.
+  ``ObstacleMap.cover_stats`` says how much larger the cover is than the footprints.
+
+A map made of cuboids only (a cuboid file, the synthetic downtown) has no other model: its
+prisms are its cuboids.
 """
 
+import dataclasses
 from dataclasses import dataclass, field
 import functools
-from typing import Optional, Sequence
+from typing import Optional, Sequence, Union
 
 import numpy as np
 import shapely
 
+from .constants import CONVEX_SINE_TOL
+from .convex import convex_pieces, next_vertex, turn_sines
 from .cover import cover_polygon, union_polygons
 from .errors import InvalidInputError
 from .frames import GeodeticOrigin
-from .validate import real
+from .validate import finite_array, real
 
 #: Tallest obstacle accepted [m]; taller values are treated as data errors.
 MAX_OBSTACLE_HEIGHT_M = 1000.0
@@ -203,6 +216,174 @@ class CuboidSet:
         """Return the footprint rectangles as an array of shapely polygons."""
         return shapely.polygons(self.corners_xy())
 
+    @functools.cached_property
+    def prisms(self) -> 'PrismSet':
+        """Return the cuboids as prisms, each a 4-vertex piece (computed once)."""
+        return PrismSet.from_cuboids(self)
+
+
+@dataclass(frozen=True)
+class PrismSet:
+    """
+    Convex vertical prisms: the exact obstacle model (footprints split into convex pieces).
+
+    Piece i has the footprint ``vertex_xy_m[piece_start[i]:piece_start[i + 1]]`` (a convex
+    polygon, counter-clockwise, at least 3 vertices, the first not repeated) and spans the
+    heights ``[base_m[i], top_m[i]]``. The pieces of one building tile its footprint and carry
+    its id.
+
+    Parameters
+    ----------
+    vertex_xy_m : (V, 2) float
+        Footprint vertices of all pieces, piece by piece, ENU [m].
+    piece_start : (n + 1,) int
+        Where each piece's vertices start in ``vertex_xy_m``; ``piece_start[n] = V``.
+    base_m, top_m : (n,) float
+        Bottom and top heights [m], 0 <= base < top.
+    building_ids : tuple of str
+        Source building of each piece.
+    fallbacks : int
+        Buildings whose footprint could not be split exactly and are represented by their
+        cuboid cover instead (conservative: never a false line of sight).
+
+    """
+
+    vertex_xy_m: np.ndarray
+    piece_start: np.ndarray
+    base_m: np.ndarray
+    top_m: np.ndarray
+    building_ids: tuple = field(default=())
+    fallbacks: int = 0
+
+    def __post_init__(self) -> None:
+        xy = finite_array(np.asarray(self.vertex_xy_m, dtype=float).reshape(-1, 2),
+                          'prisms: vertex_xy_m', (None, 2), unit='m')
+        start = np.asarray(self.piece_start, dtype=np.int64).reshape(-1)
+        if start.size == 0 or start[0] != 0 or start[-1] != xy.shape[0]:
+            raise InvalidInputError(f'prisms: piece_start must run from 0 to {xy.shape[0]}')
+        count = np.diff(start)
+        n = count.size
+        if np.any(count < 3):
+            raise InvalidInputError(
+                f'prism {int(np.flatnonzero(count < 3)[0])}: a footprint needs >= 3 vertices')
+        base = np.asarray(self.base_m, dtype=float).reshape(-1)
+        top = np.asarray(self.top_m, dtype=float).reshape(-1)
+        if base.shape != (n,) or top.shape != (n,):
+            raise InvalidInputError(f'prisms: base_m and top_m must have {n} entries')
+        bad = np.flatnonzero(~valid_heights(base, top))
+        if bad.size:
+            i = int(bad[0])
+            raise InvalidInputError(
+                f'prism {i}: heights must satisfy 0 <= base < top <= {MAX_OBSTACLE_HEIGHT_M} m,'
+                f' got base {base[i]}, top {top[i]}')
+        repeated = np.flatnonzero(np.all(xy == xy[next_vertex(start)], axis=1))
+        if repeated.size:
+            i = int(np.searchsorted(start, repeated[0], side='right') - 1)
+            raise InvalidInputError(f'prism {i}: footprint repeats a vertex')
+        reflex = turn_sines(xy, start) < -CONVEX_SINE_TOL
+        if np.any(reflex):
+            i = int(np.searchsorted(start, np.flatnonzero(reflex)[0], side='right') - 1)
+            raise InvalidInputError(f'prism {i}: footprint is not convex and counter-clockwise')
+        ids = tuple(str(s) for s in self.building_ids) if self.building_ids else tuple(
+            str(i) for i in range(n))
+        if len(ids) != n:
+            raise InvalidInputError(f'prisms: building_ids must have {n} entries')
+        for name, arr in (('vertex_xy_m', xy), ('piece_start', start), ('base_m', base),
+                          ('top_m', top)):
+            arr = np.array(arr)
+            arr.setflags(write=False)
+            object.__setattr__(self, name, arr)
+        object.__setattr__(self, 'building_ids', ids)
+
+    def __len__(self) -> int:
+        return self.piece_start.size - 1
+
+    @classmethod
+    def from_cuboids(cls, cuboids: 'CuboidSet') -> 'PrismSet':
+        """Return the cuboids as prisms (each a 4-vertex piece; cuboids are exact boxes)."""
+        n = len(cuboids)
+        return cls(cuboids.corners_xy().reshape(-1, 2), np.arange(0, 4 * n + 1, 4),
+                   cuboids.base_m, cuboids.top_m, cuboids.building_ids)
+
+    @classmethod
+    def from_buildings(cls, buildings: Sequence[Building],
+                       cuboids: Optional['CuboidSet'] = None) -> 'PrismSet':
+        """
+        Split each building's footprint into convex pieces (:func:`.convex.convex_pieces`).
+
+        Parameters
+        ----------
+        buildings
+            Buildings in the map frame.
+        cuboids
+            Their cuboid cover: a building whose footprint cannot be split exactly (a rare
+            GEOS failure, or rounding at two vertices 1e-100 m apart) is represented by its
+            cuboids (those with its id); None: by its own cover, made then
+            (:func:`.cover.cover_polygon`, default tolerances).
+
+        """
+        cover = {}
+        if cuboids is not None:
+            for i, bid in enumerate(cuboids.building_ids):
+                cover.setdefault(bid, []).append(i)
+        corners = cuboids.corners_xy() if cuboids is not None else None
+        rings, base, top, ids = [], [], [], []
+        fallbacks = 0
+        for b in buildings:
+            pieces = convex_pieces(b.footprint)
+            if pieces is None:
+                if b.building_id in cover:
+                    pieces = [corners[i] for i in cover[b.building_id]]
+                else:
+                    pieces = list(CuboidSet.from_buildings([b]).corners_xy())
+                fallbacks += 1
+            rings += pieces
+            base += [b.base_m] * len(pieces)
+            top += [b.top_m] * len(pieces)
+            ids += [b.building_id] * len(pieces)
+        sizes = [len(r) for r in rings]
+        start = np.concatenate([[0], np.cumsum(sizes)]).astype(np.int64)
+        xy = np.concatenate(rings) if rings else np.zeros((0, 2))
+        return cls(xy, start, np.array(base, dtype=float), np.array(top, dtype=float),
+                   tuple(ids), fallbacks)
+
+    @classmethod
+    def empty(cls) -> 'PrismSet':
+        """Return a set with no prism."""
+        return cls(np.zeros((0, 2)), np.zeros(1, dtype=np.int64), np.zeros(0), np.zeros(0))
+
+    def vertex_counts(self) -> np.ndarray:
+        """Return the number of footprint vertices of each piece."""
+        return np.diff(self.piece_start)
+
+    def owner(self) -> np.ndarray:
+        """Return, for each vertex of ``vertex_xy_m``, the index of its piece."""
+        return np.repeat(np.arange(len(self)), self.vertex_counts())
+
+    def footprints(self) -> np.ndarray:
+        """Return the pieces' footprints as an array of shapely polygons."""
+        if len(self) == 0:
+            return np.zeros(0, dtype=object)
+        rings = shapely.linearrings(self.vertex_xy_m, indices=self.owner())
+        return shapely.polygons(rings)
+
+    def bounds_xy_m(self) -> np.ndarray:
+        """
+        Return each piece's footprint bounding box.
+
+        Returns
+        -------
+        (n, 4) float
+            xmin, ymin, xmax, ymax [m].
+
+        """
+        starts = self.piece_start[:-1]
+        x, y = self.vertex_xy_m[:, 0], self.vertex_xy_m[:, 1]
+        if len(self) == 0:
+            return np.zeros((0, 4))
+        return np.column_stack([np.minimum.reduceat(x, starts), np.minimum.reduceat(y, starts),
+                                np.maximum.reduceat(x, starts), np.maximum.reduceat(y, starts)])
+
 
 @dataclass(frozen=True)
 class ImportStats:
@@ -285,6 +466,10 @@ class ObstacleMap:
         The imported buildings (empty when the map came from cuboids only).
     stats
         Import statistics (None when the map was not imported from a file).
+    exact_prisms
+        The exact model when it is known apart from the buildings (a map received as a
+        message); None: made from the buildings (or the cuboids) when first used
+        (:attr:`prisms`). Not kept by ``dataclasses.replace``, which makes them anew.
 
     """
 
@@ -293,6 +478,25 @@ class ObstacleMap:
     source: str = ''
     buildings: tuple = ()
     stats: Optional[ImportStats] = None
+    exact_prisms: dataclasses.InitVar[Optional[PrismSet]] = None
+
+    def __post_init__(self, exact_prisms: Optional[PrismSet]) -> None:
+        if exact_prisms is not None:
+            if not isinstance(exact_prisms, PrismSet):
+                raise InvalidInputError('exact_prisms must be a PrismSet')
+            self.__dict__['prisms'] = exact_prisms
+
+    @functools.cached_property
+    def prisms(self) -> PrismSet:
+        """
+        Return the exact obstacle model: the buildings' footprints split into convex pieces.
+
+        Without buildings (a map of cuboids only) the cuboids are the prisms. A building whose
+        footprint cannot be split is represented by its cuboids (``PrismSet.fallbacks``).
+        """
+        if not self.buildings:
+            return self.cuboids.prisms
+        return PrismSet.from_buildings(self.buildings, self.cuboids)
 
     def bounds_xy_m(self) -> tuple:
         """Return (xmin, ymin, xmax, ymax) of all cuboid footprints [m]."""
@@ -341,3 +545,25 @@ class ObstacleMap:
     def over_coverage_pct(self) -> float:
         """Return how much larger the cuboids' footprint area is than the buildings' [%]."""
         return self.cover_stats.over_coverage_pct
+
+
+#: What the exact models accept as obstacles: the prisms, or cuboids taken as prisms.
+Obstacles = Union[PrismSet, CuboidSet]
+
+
+def as_prisms(obstacles: Obstacles) -> PrismSet:
+    """
+    Return obstacles as prisms: a PrismSet as it is, a CuboidSet's cuboids as 4-vertex pieces.
+
+    Raises
+    ------
+    InvalidInputError
+        If ``obstacles`` is neither.
+
+    """
+    if isinstance(obstacles, PrismSet):
+        return obstacles
+    if isinstance(obstacles, CuboidSet):
+        return obstacles.prisms
+    raise InvalidInputError(
+        f'obstacles must be a PrismSet or a CuboidSet, got {type(obstacles).__name__}')

@@ -207,7 +207,7 @@ def plan_mission(obstacle_map: ObstacleMap, users: Sequence[GroundUser], config:
                                 f'unsafe: {climb.violations[0].message}; move the station')
     altitudes = service_altitudes(config, obstacle_map)
     travel = travel_of(config, obstacle_map, altitudes)
-    los = LosIndex(obstacle_map.cuboids)
+    los = LosIndex(obstacle_map.prisms)
     no_go = [keep_out(obstacle_map.cuboids, h, uav.clearance_m) for h in altitudes]
     margin = config.service_area.point_margin_m(uav.autopilot)
     areas = []

@@ -4,19 +4,22 @@ Exact service regions: where on a flight plane the UAV serves a user (geometry n
 A UAV at X = (x, y, z_u) serves user U = (ux, uy, uz) when |X - U| <= d_max and the segment
 U-X has line of sight. On the plane z = z_u this set is
 
-    Region = Disk(U_xy, r) minus the union of the shadows of all cuboids,
+    Region = Disk(U_xy, r) minus the union of the shadows of all prisms,
     r = sqrt(d_max^2 - (z_u - uz)^2)   (empty when d_max < z_u - uz).
 
-The segment U-X is at height z in the slab [base, top] of a cuboid exactly for the parameters
+The obstacles are convex vertical prisms: the exact model of the buildings (``PrismSet``,
+footprints split into convex pieces), or cuboids taken as prisms. The segment U-X is at
+height z in the slab [base, top] of a prism exactly for the parameters
 s in [(base - uz) / H, (top - uz) / H] (H = z_u - uz), clipped to [0, 1]; its 2D point there
-is U + s (X - U). So X is blocked by the cuboid iff X lies in U + v (F - U) for a v in
+is U + s (X - U). So X is blocked by the prism iff X lies in U + v (F - U) for a v in
 [v_lo, v_hi] with v_lo = max(1, k_top), k_top = H / (top - uz), and v_hi = k_base =
 H / (base - uz) when base > uz, else infinity. For a convex footprint F that set is the convex
 hull of F scaled by v_lo and by v_hi about U (with v_hi capped where the scaled footprint has
 left the disk). Special cases: top <= uz never blocks; base > z_u never blocks; top >= z_u
 gives v_lo = 1 (the cone of F itself); a user under a raised box (base > uz) is handled by the
-same formula. Candidate cuboids come from an STRtree query (footprints farther than r from U
-in 2D cannot shadow the disk).
+same formula. Candidate prisms come from an STRtree query (footprints farther than r from U
+in 2D cannot shadow the disk). A non-convex footprint's shadow is the union of its convex
+pieces' shadows, so the region is exact for any footprint.
 
 Semantics and tolerances:
 
@@ -25,17 +28,17 @@ Semantics and tolerances:
   boundary as not served.
 - The disk is the regular polygon inscribed in the true disk with sagitta ``DISK_SAGITTA_M``,
   so the polygon never claims a point farther than d_max (it loses a band at most that wide).
-- The cuboids are used as given (not inflated by ``LOS_TOLERANCE_M`` as
+- The prisms are used as given (not inflated by ``LOS_TOLERANCE_M`` as
   :class:`~uav_priority_planner.core.geometry.los.LosIndex` does); the two agree except
   within a tiny band of the shadow boundaries (``core/constants.py`` says why they keep
   their own bands, and holds these tolerances).
 - ``rasterize`` turns a region into the paper's grid S_u,i (Algorithm 3); it agrees with
   :func:`~uav_priority_planner.core.service_area.service_area_grid` (LoS per node) except at
   nodes within about 1e-3 m of the region boundary (the two tolerances above).
-- A user inside a cuboid (base <= uz < top, footprint closed) sees nothing. A user closer
-  than ``wall_clearance_m`` (3D) to a cuboid that rises to or above the user's height is
+- A user inside a prism (base <= uz < top, footprint closed) sees nothing. A user closer
+  than ``wall_clearance_m`` (3D) to a prism that rises to or above the user's height is
   reported unserviceable: near a wall the region degenerates and a position error of the user
-  could put it on the other side. Standing on a roof is fine (that cuboid's top is below).
+  could put it on the other side. Standing on a roof is fine (that prism's top is below).
 """
 
 from dataclasses import dataclass
@@ -48,7 +51,7 @@ import shapely
 
 from .constants import DISK_SAGITTA_M, LOS_TOLERANCE_M, OVERLAY_SNAP_M, RASTER_EPS_M
 from .errors import InvalidInputError
-from .obstacles import CuboidSet
+from .obstacles import as_prisms, Obstacles, PrismSet
 from .users import GroundUser
 from .validate import finite_array, integer, real
 
@@ -56,7 +59,7 @@ from .validate import finite_array, integer, real
 WALL_CLEARANCE_M = 0.5
 #: Fewest vertices of the disk polygon.
 _MIN_DISK_VERTICES = 64
-#: Most cuboid sets whose spatial index is kept.
+#: Most prism sets whose spatial index is kept.
 _CACHE_SIZE = 8
 
 
@@ -102,27 +105,26 @@ class ServiceRegion:
 
 
 class _Index:
-    """Footprints, corners and an STRtree over one cuboid set."""
+    """Footprints and an STRtree over one prism set."""
 
-    def __init__(self, cuboids: CuboidSet) -> None:
-        self.footprints = cuboids.footprints()
-        self.corners = cuboids.corners_xy()
-        self.tree = shapely.STRtree(self.footprints) if len(cuboids) else None
+    def __init__(self, prisms: PrismSet) -> None:
+        self.footprints = prisms.footprints()
+        self.tree = shapely.STRtree(self.footprints) if len(prisms) else None
 
 
 _CACHE: dict = {}
 
 
-def _index_of(cuboids: CuboidSet) -> _Index:
-    """Return the (cached) spatial index of a cuboid set."""
-    key = id(cuboids)
+def _index_of(prisms: PrismSet) -> _Index:
+    """Return the (cached) spatial index of a prism set."""
+    key = id(prisms)
     entry = _CACHE.get(key)
-    if entry is not None and entry[0]() is cuboids:
+    if entry is not None and entry[0]() is prisms:
         return entry[1]
-    index = _Index(cuboids)
+    index = _Index(prisms)
     while len(_CACHE) >= _CACHE_SIZE:
         _CACHE.pop(next(iter(_CACHE)))
-    _CACHE[key] = (weakref.ref(cuboids), index)
+    _CACHE[key] = (weakref.ref(prisms), index)
     return index
 
 
@@ -154,7 +156,7 @@ def _empty(user: GroundUser, altitude_m: float, d_max: float, radius: float,
     return ServiceRegion(user.user_id, altitude_m, d_max, radius, shapely.Polygon(), reason)
 
 
-def _obstruction(user: GroundUser, cuboids: CuboidSet, index: _Index,
+def _obstruction(user: GroundUser, prisms: PrismSet, index: _Index,
                  clearance_m: float) -> Optional[str]:
     """Return why the user's own position rules out any service (inside, at a wall), or None."""
     if index.tree is None:
@@ -165,19 +167,19 @@ def _obstruction(user: GroundUser, cuboids: CuboidSet, index: _Index,
         return None
     near = np.sort(near)
     d2 = shapely.distance(index.footprints[near], u)
-    base, top = cuboids.base_m[near], cuboids.top_m[near]
+    base, top = prisms.base_m[near], prisms.top_m[near]
     inside = (d2 == 0.0) & (base <= user.z_m) & (user.z_m < top)
     if inside.any():
-        return f'user is inside obstacle {cuboids.building_ids[near[np.argmax(inside)]]}'
+        return f'user is inside obstacle {prisms.building_ids[near[np.argmax(inside)]]}'
     d3 = np.hypot(d2, np.maximum(0.0, base - user.z_m))
     close = (top >= user.z_m) & (d3 < clearance_m)
     if close.any():
         return (f'user is within {clearance_m:g} m of obstacle '
-                f'{cuboids.building_ids[near[np.argmax(close)]]}')
+                f'{prisms.building_ids[near[np.argmax(close)]]}')
     return None
 
 
-def _shadows(user: GroundUser, altitude_m: float, r: float, cuboids: CuboidSet,
+def _shadows(user: GroundUser, altitude_m: float, r: float, prisms: PrismSet,
              index: _Index) -> np.ndarray:
     """Return the shadows (convex polygons, clipped to the disk's box) that reach the disk."""
     if index.tree is None:
@@ -186,7 +188,7 @@ def _shadows(user: GroundUser, altitude_m: float, r: float, cuboids: CuboidSet,
     u = shapely.Point(uxy)
     height = altitude_m - user.z_m
     cand = index.tree.query(u, predicate='dwithin', distance=r)
-    base, top = cuboids.base_m[cand], cuboids.top_m[cand]
+    base, top = prisms.base_m[cand], prisms.top_m[cand]
     live = (top > user.z_m) & (base <= altitude_m)
     cand, base, top = cand[live], base[live], top[live]
     d2 = shapely.distance(index.footprints[cand], u)
@@ -209,10 +211,16 @@ def _shadows(user: GroundUser, altitude_m: float, r: float, cuboids: CuboidSet,
     v_hi = np.maximum(v_lo, np.minimum(v_hi, cap))
     # (v_hi is finite: an infinite one needs ref = 0 and base <= uz, i.e. a user on a
     # footprint below its top, which _obstruction has refused as inside.)
-    rel = index.corners[cand] - uxy
-    pts = np.concatenate([uxy + v_lo[:, None, None] * rel, uxy + v_hi[:, None, None] * rel],
-                         axis=1)
-    hulls = shapely.convex_hull(shapely.multipoints(pts))
+    # Each candidate's vertices scaled by v_lo, then by v_hi, candidate by candidate.
+    count = prisms.vertex_counts()[cand]
+    owner = np.repeat(np.arange(cand.size), count)
+    first = np.cumsum(count) - count
+    vertex = prisms.piece_start[cand][owner] + np.arange(owner.size) - first[owner]
+    rel = prisms.vertex_xy_m[vertex] - uxy
+    pts = np.concatenate([uxy + v_lo[owner, None] * rel, uxy + v_hi[owner, None] * rel])
+    group = np.concatenate([owner, owner])
+    order = np.argsort(group, kind='stable')
+    hulls = shapely.convex_hull(shapely.multipoints(pts[order], indices=group[order]))
     pad = 1.0
     return shapely.clip_by_rect(hulls, uxy[0] - r - pad, uxy[1] - r - pad, uxy[0] + r + pad,
                                 uxy[1] + r + pad)
@@ -240,7 +248,7 @@ def _disk_minus(disk: shapely.Polygon, shadows: np.ndarray) -> shapely.Geometry:
                                   grid_size=OVERLAY_SNAP_M)
 
 
-def service_region(user: GroundUser, d_max_m: float, altitude_m: float, cuboids: CuboidSet,
+def service_region(user: GroundUser, d_max_m: float, altitude_m: float, obstacles: Obstacles,
                    wall_clearance_m: float = WALL_CLEARANCE_M) -> ServiceRegion:
     """
     Return a user's exact service region on the plane z = ``altitude_m``.
@@ -253,8 +261,8 @@ def service_region(user: GroundUser, d_max_m: float, altitude_m: float, cuboids:
         Its largest service distance [m], > 0 (see :func:`core.link.d_max_m`).
     altitude_m
         UAV altitude in the map frame [m].
-    cuboids
-        The obstacles.
+    obstacles
+        The obstacles: a PrismSet (``ObstacleMap.prisms``, exact) or a CuboidSet.
     wall_clearance_m
         A user closer than this (3D) to an obstacle that rises to or above it is not served
         [m], >= 0 (at least ``LOS_TOLERANCE_M`` is used: touching is blocked).
@@ -269,17 +277,17 @@ def service_region(user: GroundUser, d_max_m: float, altitude_m: float, cuboids:
     Raises
     ------
     InvalidInputError
-        On a non-finite altitude, d_max_m <= 0 or a negative clearance.
+        On a non-finite altitude, d_max_m <= 0, a negative clearance, or obstacles that are
+        neither prisms nor cuboids.
 
     """
     d_max = real(d_max_m, 'd_max_m', lo=0.0, lo_open=True, unit='m')
     z_u = real(altitude_m, 'altitude_m', unit='m')
     clearance = max(real(wall_clearance_m, 'wall_clearance_m', lo=0.0, unit='m'),
                     LOS_TOLERANCE_M)
-    if not isinstance(cuboids, CuboidSet):
-        raise InvalidInputError(f'cuboids must be a CuboidSet, got {type(cuboids).__name__}')
-    index = _index_of(cuboids)
-    why = _obstruction(user, cuboids, index, clearance)
+    prisms = as_prisms(obstacles)
+    index = _index_of(prisms)
+    why = _obstruction(user, prisms, index, clearance)
     if why is not None:
         return _empty(user, z_u, d_max, 0.0, why)
     height = z_u - user.z_m
@@ -290,14 +298,14 @@ def service_region(user: GroundUser, d_max_m: float, altitude_m: float, cuboids:
                       f'out of range: d_max {d_max:.1f} m <= {height:.1f} m height above user')
     r = math.sqrt(d_max ** 2 - height ** 2)
     disk = disk_polygon((user.x_m, user.y_m), r)
-    shadows = _shadows(user, z_u, r, cuboids, index)
+    shadows = _shadows(user, z_u, r, prisms, index)
     polygon = disk if shadows.size == 0 else polygonal(_disk_minus(disk, shadows))
     reason = None if not polygon.is_empty else 'every point of the service disk is shadowed'
     return ServiceRegion(user.user_id, z_u, d_max, r, polygon, reason)
 
 
 def service_region_stack(user: GroundUser, d_max_m: float, altitudes_m: Sequence[float],
-                         cuboids: CuboidSet,
+                         obstacles: Obstacles,
                          wall_clearance_m: float = WALL_CLEARANCE_M) -> List[ServiceRegion]:
     """
     Return the user's service regions at several altitudes (the paper's altitude dimension).
@@ -310,8 +318,8 @@ def service_region_stack(user: GroundUser, d_max_m: float, altitudes_m: Sequence
         Its largest service distance [m].
     altitudes_m
         UAV altitudes (map frame) [m].
-    cuboids
-        The obstacles.
+    obstacles
+        The obstacles (prisms or cuboids).
     wall_clearance_m
         As in :func:`service_region` [m].
 
@@ -322,7 +330,7 @@ def service_region_stack(user: GroundUser, d_max_m: float, altitudes_m: Sequence
 
     """
     alts = np.asarray(altitudes_m, dtype=float).reshape(-1)
-    return [service_region(user, d_max_m, float(z), cuboids, wall_clearance_m) for z in alts]
+    return [service_region(user, d_max_m, float(z), obstacles, wall_clearance_m) for z in alts]
 
 
 def _region_geometry(region) -> shapely.Geometry:

@@ -258,7 +258,7 @@ def service_area_grid(user: GroundUser, link: LinkConfig, altitude_m: float, spa
     if keep_out is not None and keep_out.is_empty:
         keep_out = None
     if method == 'region':
-        region = service_region(user, d_max, altitude_m, los.cuboids)
+        region = service_region(user, d_max, altitude_m, los.prisms)
         if keep_out is not None and not region.empty:
             region = dataclasses.replace(region, polygon=polygonal(
                 region.polygon.difference(keep_out)))

@@ -12,10 +12,11 @@ from .geometry.los import LosIndex
 from .geometry.visibility import PlanarVisibility
 from .obstacles import CuboidSet
 from .optimize import kernels
+from .segments_io import flag_rows
 
 
 def main() -> int:
-    """Compile the line-of-sight, transit-graph and optimizer kernels on tiny inputs."""
+    """Compile the line-of-sight, transit-graph, optimizer and segment-file kernels."""
     box = CuboidSet(np.array([[0.0, 0.0]]), np.array([2.0]), np.array([2.0]), np.zeros(1),
                     np.zeros(1), np.array([5.0]))
     LosIndex(box).blocked(np.array([[-5.0, 0.0, 1.0]]), np.array([[5.0, 0.0, 1.0]]))
@@ -24,6 +25,7 @@ def main() -> int:
     graph.distances(ends)
     graph.path(ends[0], ends[1])
     kernels.warm_up()
+    flag_rows(b'0,0,0,1,1,1', np.ones(1, dtype=bool))
     return 0
 
 

@@ -395,7 +395,7 @@ def regions_data(obstacle_map: ObstacleMap, config: Config, n_users: int = 7, se
     with progress_bar(len(users), 'regions') as bar:
         for u in users:
             regions.append(service_region(u, float(d_max_m(u.w, config.link)), altitude,
-                                          obstacle_map.cuboids))
+                                          obstacle_map.prisms))
             bar.update(1)
     return users, regions, altitude
 

@@ -164,7 +164,7 @@ def measure_en_route(obstacle_map, config: Config, settings: Settings) -> tuple:
     instance and seed, with and without its en-route step.
     """
     runs, best, best_count = [], None, -1
-    los = LosIndex(obstacle_map.cuboids)
+    los = LosIndex(obstacle_map.prisms)
     with scenes.progress_bar(len(settings.en_route_seeds), 'en route') as bar:
         for seed in settings.en_route_seeds:
             inst = scenes.make_instance(obstacle_map, config, settings.en_route_users, seed,

@@ -173,7 +173,7 @@ def make_instance(obstacle_map: ObstacleMap, config: Config, n_users: int, seed:
     service areas from Algorithm 3's grid over the exact regions (config grid spacing).
     """
     config = with_roof_station(config, obstacle_map)
-    los = los if los is not None else LosIndex(obstacle_map.cuboids)
+    los = los if los is not None else LosIndex(obstacle_map.prisms)
     users = tuple(users) if users is not None else tuple(
         random_users(obstacle_map, n_users, seed))
     vehicle = vehicle_of(config, obstacle_map)
@@ -332,7 +332,7 @@ def tradeoff_data(obstacle_map: ObstacleMap, config: Config, n_users: int = 12,
            for k, dt in (('mission', float), ('objective', float), ('en_route', int),
                          ('feasible', bool), ('limited', bool))}
     plans = []
-    los = LosIndex(obstacle_map.cuboids)
+    los = LosIndex(obstacle_map.prisms)
     altitude = math.nan
     with progress_bar(len(seeds) * len(iws) * len(methods), 'tradeoff') as bar:
         for i, seed in enumerate(seeds):
@@ -438,7 +438,7 @@ def convergence_data(obstacle_map: ObstacleMap, config: Config, n_users: int = 1
     traces = {m: [] for m in methods}
     fields = {k: {m: np.full(len(seeds), np.nan) for m in methods}
               for k in ('objective', 'mission', 'best', 'first', 'iterations', 'elapsed')}
-    los = LosIndex(obstacle_map.cuboids)
+    los = LosIndex(obstacle_map.prisms)
     with progress_bar(len(seeds) * len(methods), 'convergence') as bar:
         for i, seed in enumerate(seeds):
             inst = make_instance(obstacle_map, config, n_users, seed, los)

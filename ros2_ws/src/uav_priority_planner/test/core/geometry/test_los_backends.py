@@ -201,8 +201,7 @@ def test_fine_grid_cuboids_larger_than_many_cells():
     for cell_m in (1.0, 0.37, 250.0):
         idx = both(cub)
         fast = idx[0]
-        fast.grid = build_grid(cub.center_xy_m, fast._cos, fast._sin, fast._half, fast._zlo,
-                               fast._zhi, cell_m=cell_m)
+        fast.grid = build_grid(fast._bounds, fast._zlo, fast._zhi, cell_m=cell_m)
         assert fast.grid.cell_m == cell_m
         a, b = _along_grid_lines(fast.grid, [0.0, 5.0, 10.0, 29.5, 30.0, 45.0])
         assert_same(idx, a, b)
@@ -222,8 +221,9 @@ def test_inflated_faces_exactly_on_cell_edges():
     tol = LOS_TOLERANCE_M
     anchor = box(-200, -200, -190, -190, 10)      # leftmost and lowest: fixes the origin
     grid = LosIndex(anchor).grid
-    probe = build_grid(anchor.center_xy_m, np.ones(1), np.zeros(1),
-                       np.array([[5.0 + tol, 5.0 + tol]]), np.array([-tol]),
+    c = anchor.center_xy_m[0]
+    probe = build_grid(np.array([[c[0] - 5.0 - tol, c[1] - 5.0 - tol, c[0] + 5.0 + tol,
+                                  c[1] + 5.0 + tol]]), np.array([-tol]),
                        np.array([10.0 + tol]), cell_m=1.0)
     assert np.array_equal(probe.origin_xy_m, grid.origin_xy_m)
     ox, oy = probe.origin_xy_m
@@ -243,8 +243,7 @@ def test_inflated_faces_exactly_on_cell_edges():
                     np.zeros(2 * n + 1), np.concatenate([[10.0], np.full(2 * n, 30.0)]))
     idx = both(cub)
     fast = idx[0]
-    fast.grid = build_grid(cub.center_xy_m, fast._cos, fast._sin, fast._half, fast._zlo,
-                           fast._zhi, cell_m=1.0)
+    fast.grid = build_grid(fast._bounds, fast._zlo, fast._zhi, cell_m=1.0)
     assert np.array_equal(fast.grid.origin_xy_m, probe.origin_xy_m)
     a, b = [], []
     for z in (0.0, 15.0, 30.0 + tol):

@@ -262,7 +262,7 @@ def test_plan_with_dwell_passes_the_plan_checker_and_holds_in_the_mission(method
     users = [dataclasses.replace(u, dwell_s=dwell[u.user_id]) for u in users]
     res = plan_mission(obstacle_map, users, config(method=method))
     assert res.success and res.plan.feasible
-    check_plan(res.plan, obstacle_map.cuboids, users)
+    check_plan(res.plan, obstacle_map.prisms, users)
     plan = res.plan
     assert {u.user_id: u.dwell_s for u in plan.users} == dwell
     assert plan.mission_time_s > sum(dwell.values())

@@ -28,7 +28,7 @@ def ga(areas, station, altitude, t_max, iw, params, progress=None, seed=0):
 def real_areas(seed=3, n_users=6):
     """Return (cuboids, users, areas, station, altitude) of a random box scene."""
     obstacle_map, users = scene(seed=seed, n_users=n_users)
-    los = LosIndex(obstacle_map.cuboids)
+    los = LosIndex(obstacle_map.prisms)
     altitude = obstacle_map.tallest_m() + 10.0
     areas = [service_area_grid(u, LinkConfig(), altitude, 10.0, los) for u in users]
     areas = [a for a in areas if not a.empty]

@@ -77,7 +77,7 @@ def test_exact_through_plan_mission_passes_the_plan_checker():
     cfg = config(method='exact', exact_candidates=2)
     res = plan_mission(obstacle_map, users, cfg)
     assert res.status == 'optimal' and res.plan.method == 'exact' and res.plan.feasible
-    check_plan(res.plan, obstacle_map.cuboids, users)
+    check_plan(res.plan, obstacle_map.prisms, users)
 
 
 def test_bad_arguments_are_named():
@@ -129,8 +129,8 @@ def test_warm_start_from_the_last_plan_is_never_worse_and_ignores_unknown_users(
     again = plan_mission(obstacle_map, users[:7], config(method='default', iterations=1),
                          warm_start=first.plan)
     assert again.plan.objective <= first.plan.objective * (1 + 1e-9)
-    check_plan(again.plan, obstacle_map.cuboids, users[:7])
+    check_plan(again.plan, obstacle_map.prisms, users[:7])
     more = plan_mission(obstacle_map, users, config(method='default', iterations=1),
                         warm_start=first.plan)
     assert more.plan.feasible and all(u.served for u in more.plan.users)
-    check_plan(more.plan, obstacle_map.cuboids, users)
+    check_plan(more.plan, obstacle_map.prisms, users)

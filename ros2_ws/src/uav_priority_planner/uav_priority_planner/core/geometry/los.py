@@ -1,19 +1,24 @@
 """
-Exact line of sight between 3D segments and oriented cuboids.
+Exact line of sight between 3D segments and vertical convex prisms (cuboids included).
 
-A segment P(s) = A + s (B - A), s in [0, 1], is blocked by a cuboid when it meets the closed
-box inflated by ``LOS_TOLERANCE_M`` (so touching a face, an edge or a corner is blocked).
-The test is the slab method in each cuboid's own frame (x along its length, y along its
-width, z up), with the axis-parallel cases handled without dividing by zero.
+A segment P(s) = A + s (B - A), s in [0, 1], is blocked by a prism when it meets the closed
+prism inflated by ``LOS_TOLERANCE_M`` (so touching a face, an edge or a corner is blocked).
+The obstacles are a :class:`~uav_priority_planner.core.obstacles.PrismSet`, the exact model of
+the buildings (footprints split into convex pieces), or a
+:class:`~uav_priority_planner.core.obstacles.CuboidSet` taken as prisms. The test clips the
+segment's parameter interval by the prism's height band and by the half-plane of each of its
+footprint's edges, each moved out by the tolerance, two antiparallel edges as one slab (for a
+cuboid: the slab method in its own frame; :class:`.los_kernel.KernelPrisms`), with the
+axis-parallel cases handled without dividing by zero.
 
 Two backends run that same test with the same floating-point operations and give the same
-answers; they differ in how they pick the (segment, cuboid) pairs to test:
+answers; they differ in how they pick the (segment, prism) pairs to test:
 
 - ``'numba'`` (default): a compiled kernel (:mod:`.los_kernel`) walks each segment through a
-  uniform 2D grid over the cuboids from its lower end, skips cells lower than the segment,
+  uniform 2D grid over the prisms from its lower end, skips cells lower than the segment,
   and stops at the first hit; parallel over segments.
 - ``'strtree'``: the reference, vectorized numpy; candidate pairs come from a shapely STRtree
-  over the inflated footprints queried with the segments' 2D projections.
+  over the inflated footprints' bounding boxes queried with the segments' 2D projections.
 """
 
 from typing import Optional
@@ -21,10 +26,10 @@ from typing import Optional
 import numpy as np
 import shapely
 
-from .los_kernel import blocked_kernel, build_grid, LosGrid, pack_cuboids
-from ..constants import LOS_TOLERANCE_M
+from .los_kernel import blocked_kernel, build_grid, LosGrid, pack_prisms
+from ..constants import LOS_PREFILTER_PAD_M, LOS_TOLERANCE_M
 from ..errors import InvalidInputError
-from ..obstacles import CuboidSet
+from ..obstacles import as_prisms, Obstacles
 from ..validate import choice, real
 
 #: Segments per STRtree query batch (bounds peak memory).
@@ -36,14 +41,14 @@ BACKENDS = ('numba', 'strtree')
 
 class LosIndex:
     """
-    A spatial index over a set of cuboids, answering batched line-of-sight queries.
+    A spatial index over a set of prisms, answering batched line-of-sight queries.
 
     Parameters
     ----------
-    cuboids
-        The obstacles.
+    obstacles
+        The obstacles: a PrismSet (``ObstacleMap.prisms``, exact) or a CuboidSet.
     tolerance_m
-        Inflation of every cuboid [m], >= 0; contact within it counts as blocked.
+        Inflation of every prism [m], >= 0; contact within it counts as blocked.
     backend
         ``'numba'`` (the compiled grid walk) or ``'strtree'`` (the numpy reference); both
         give the same answers.
@@ -51,36 +56,46 @@ class LosIndex:
     Raises
     ------
     InvalidInputError
-        If the backend is unknown or the tolerance is negative or not finite.
+        If the backend is unknown, the tolerance is negative or not finite, or the
+        obstacles are neither prisms nor cuboids.
 
     """
 
-    def __init__(self, cuboids: CuboidSet, tolerance_m: float = LOS_TOLERANCE_M,
+    def __init__(self, obstacles: Obstacles, tolerance_m: float = LOS_TOLERANCE_M,
                  backend: str = 'numba') -> None:
         choice(backend, 'LoS backend', BACKENDS)
         tolerance_m = real(tolerance_m, 'LoS tolerance', lo=0.0, unit='m')
-        self.cuboids = cuboids
+        #: The obstacles as prisms.
+        self.prisms = as_prisms(obstacles)
         self.backend = backend
         self.tolerance_m = tolerance_m
-        self._cos = np.cos(cuboids.yaw_rad)
-        self._sin = np.sin(cuboids.yaw_rad)
-        self._half = np.stack([cuboids.length_m / 2.0 + self.tolerance_m,
-                               cuboids.width_m / 2.0 + self.tolerance_m], axis=1)
-        self._zlo = cuboids.base_m - self.tolerance_m
-        self._zhi = cuboids.top_m + self.tolerance_m
-        inflated = _inflated_rectangles(cuboids, self.tolerance_m)
-        self._tree = shapely.STRtree(inflated) if len(cuboids) else None
+        p = self.prisms
+        self._kernel_prisms = pack_prisms(p.vertex_xy_m, p.piece_start, p.base_m, p.top_m,
+                                          tolerance_m)
+        self._bounds = self._kernel_prisms.bounds_xy_m
+        self._zlo = self._kernel_prisms.pieces[:, 0]
+        self._zhi = self._kernel_prisms.pieces[:, 1]
+        self._footprint_tree = None
+        self._tree = None
+        self._rows = (None, None)
         #: The numba backend's grid (None for the STRtree backend or an empty scene).
         self.grid: Optional[LosGrid] = None
-        if backend == 'numba' and len(cuboids):
-            self.grid = build_grid(cuboids.center_xy_m, self._cos, self._sin, self._half,
-                                   self._zlo, self._zhi)
-            self._kernel_cuboids = pack_cuboids(self._cos, self._sin, cuboids.center_xy_m,
-                                                self._half, self._zlo, self._zhi)
+        if len(p) == 0:
+            return
+        if backend == 'numba':
+            self.grid = build_grid(self._bounds, self._zlo, self._zhi)
+        else:
+            # Boxes a little larger than the inflated footprints, so the prefilter never
+            # misses a pair that the exact test would report because of rounding.
+            pad = LOS_PREFILTER_PAD_M
+            self._tree = shapely.STRtree(shapely.box(self._bounds[:, 0] - pad,
+                                                     self._bounds[:, 1] - pad,
+                                                     self._bounds[:, 2] + pad,
+                                                     self._bounds[:, 3] + pad))
 
     def blocked(self, a_m, b_m) -> np.ndarray:
         """
-        Return, for each segment A_i B_i, whether any cuboid blocks it.
+        Return, for each segment A_i B_i, whether any prism blocks it.
 
         Parameters
         ----------
@@ -100,13 +115,13 @@ class LosIndex:
         """
         a, b = _as_segments(a_m, b_m)
         out = np.zeros(a.shape[0], dtype=bool)
-        if self._tree is None or a.shape[0] == 0:
+        if len(self.prisms) == 0 or a.shape[0] == 0:
             return out
         if self.grid is not None:
             # C-contiguous and writeable: the kernel is compiled for exactly those types.
             blocked_kernel(np.require(a, requirements=['C', 'W']),
-                           np.require(b, requirements=['C', 'W']), self._kernel_cuboids,
-                           self.grid, out)
+                           np.require(b, requirements=['C', 'W']), self._kernel_prisms,
+                           self.grid, self._rows_of(self.grid), out)
             return out
         # Only the part of each segment inside the slab spanned by all obstacles can be
         # blocked: clip to it (exactly) so the 2D prefilter sees shorter lines.
@@ -119,11 +134,11 @@ class LosIndex:
         for start in range(0, live.size, _CHUNK):
             sl = slice(start, start + _CHUNK)
             lines = shapely.linestrings(np.stack([a_cut[sl, :2], b_cut[sl, :2]], axis=1))
-            seg, cub = self._tree.query(lines, predicate='intersects')
+            seg, piece = self._tree.query(lines, predicate='intersects')
             if seg.size == 0:
                 continue
             rows = live[sl][seg]
-            hit = self._pairs_blocked(a[rows], b[rows], cub)
+            hit = self._pairs_blocked(a[rows], b[rows], piece)
             out[np.unique(rows[hit])] = True
         return out
 
@@ -140,31 +155,48 @@ class LosIndex:
 
         """
         x, y, z = (float(v) for v in point_m)
-        if self._tree is None:
+        if len(self.prisms) == 0:
             return None
-        for i in self._tree.query(shapely.Point(x, y), predicate='intersects'):
-            if self.cuboids.base_m[i] <= z < self.cuboids.top_m[i]:
-                return self.cuboids.building_ids[i]
+        if self._footprint_tree is None:
+            self._footprint_tree = shapely.STRtree(self.prisms.footprints())
+        for i in np.sort(self._footprint_tree.query(shapely.Point(x, y),
+                                                    predicate='intersects')):
+            if self.prisms.base_m[i] <= z < self.prisms.top_m[i]:
+                return self.prisms.building_ids[i]
         return None
 
-    def _pairs_blocked(self, a: np.ndarray, b: np.ndarray, cub: np.ndarray) -> np.ndarray:
-        c, s = self._cos[cub], self._sin[cub]
-        center = self.cuboids.center_xy_m[cub]
-        rel = a[:, :2] - center
-        d2 = b[:, :2] - a[:, :2]
-        # Into each cuboid's frame: rotate by -yaw.
-        px = c * rel[:, 0] + s * rel[:, 1]
-        py = -s * rel[:, 0] + c * rel[:, 1]
-        dx = c * d2[:, 0] + s * d2[:, 1]
-        dy = -s * d2[:, 0] + c * d2[:, 1]
-        half = self._half[cub]
-        t_lo = np.zeros(a.shape[0])
-        t_hi = np.ones(a.shape[0])
-        for p, d, lo, hi in ((px, dx, -half[:, 0], half[:, 0]),
-                             (py, dy, -half[:, 1], half[:, 1]),
-                             (a[:, 2], b[:, 2] - a[:, 2], self._zlo[cub], self._zhi[cub])):
-            t_lo, t_hi = _clip_slab(p, d, lo, hi, t_lo, t_hi)
-        return t_lo <= t_hi
+    def _rows_of(self, grid: LosGrid) -> np.ndarray:
+        """Return where each prism registered in the grid's cells starts in the kernel table."""
+        if self._rows[0] is not grid:
+            self._rows = (grid, self._kernel_prisms.row_start[grid.cell_items])
+        return self._rows[1]
+
+    def _pairs_blocked(self, a: np.ndarray, b: np.ndarray, piece: np.ndarray) -> np.ndarray:
+        """Return whether segment a_i b_i meets inflated prism piece_i, for each pair."""
+        kp = self._kernel_prisms
+        t_lo, t_hi = _clip_slab(a[:, 2], b[:, 2] - a[:, 2], self._zlo[piece], self._zhi[piece],
+                                np.zeros(a.shape[0]), np.ones(a.shape[0]))
+        live = np.flatnonzero(t_lo <= t_hi)
+        out = np.zeros(a.shape[0], dtype=bool)
+        if live.size == 0:
+            return out
+        q = piece[live]
+        rx = a[live, 0] - kp.pieces[q, 2]
+        ry = a[live, 1] - kp.pieces[q, 3]
+        d2x = b[live, 0] - a[live, 0]
+        d2y = b[live, 1] - a[live, 1]
+        count = kp.slab_start[q + 1] - kp.slab_start[q]
+        pair = np.repeat(np.arange(live.size), count)
+        first = np.cumsum(count) - count
+        row = kp.slab_start[q][pair] + np.arange(pair.size) - first[pair]
+        nx, ny = kp.slabs[row, 0], kp.slabs[row, 1]
+        lo, hi = _clip_slab(nx * rx[pair] + ny * ry[pair], nx * d2x[pair] + ny * d2y[pair],
+                            kp.slabs[row, 2], kp.slabs[row, 3], np.zeros(pair.size),
+                            np.ones(pair.size))
+        lo = np.maximum.reduceat(lo, first)
+        hi = np.minimum.reduceat(hi, first)
+        out[live] = np.maximum(t_lo[live], lo) <= np.minimum(t_hi[live], hi)
+        return out
 
 
 def _clip_slab(p, d, lo, hi, t_lo, t_hi):
@@ -192,12 +224,3 @@ def _as_segments(a_m, b_m):
     if not (np.all(np.isfinite(a)) and np.all(np.isfinite(b))):
         raise InvalidInputError('segment endpoints must be finite')
     return a, b
-
-
-def _inflated_rectangles(cuboids: CuboidSet, tol: float):
-    grown = CuboidSet(cuboids.center_xy_m, cuboids.length_m + 2.0 * tol,
-                      cuboids.width_m + 2.0 * tol, cuboids.yaw_rad, cuboids.base_m,
-                      cuboids.top_m, cuboids.building_ids)
-    # A little extra margin in 2D only, so the STRtree prefilter never misses a pair that
-    # the exact test (with the same tolerance) would report because of rounding.
-    return shapely.buffer(grown.footprints(), tol, join_style='mitre')

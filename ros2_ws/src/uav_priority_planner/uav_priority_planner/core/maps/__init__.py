@@ -17,14 +17,16 @@ see :mod:`.tags`, or the 3D geometry); ``load_map`` makes them valid, projects t
 local ENU frame (:mod:`..frames`) and covers each building by a few oriented cuboids
 (:mod:`..cover`, BuildingsConfig.cover_tolerance and max_cuboids_per_building). Skipped features
 are logged (logger ``uav_priority_planner.maps``) and counted in ``ObstacleMap.stats``;
-``ObstacleMap.cover_stats`` gives the cuboid count and the over-coverage.
+``ObstacleMap.cover_stats`` gives the cuboid count and the over-coverage. ``load_prisms`` imports
+the exact model alone (no cover), for the commands that need nothing else.
 """
 
 from collections import Counter
+import dataclasses
 import importlib.util
 import os
 import pathlib
-from typing import List, Optional, Sequence
+from typing import List, Optional, Sequence, Tuple
 
 import numpy as np
 import shapely
@@ -38,9 +40,9 @@ from .tags import building_heights, LOGGER, SourceFeature
 from ..config import BuildingsConfig
 from ..errors import MapLoadError
 from ..frames import enu_to_geodetic, geodetic_to_enu, GeodeticOrigin
-from ..obstacles import Building, CuboidSet, ImportStats, ObstacleMap
+from ..obstacles import Building, CuboidSet, ImportStats, ObstacleMap, PrismSet
 
-__all__ = ['default_map_path', 'load_map', 'write_cuboid_json', 'CUBOID_FORMAT']
+__all__ = ['default_map_path', 'load_map', 'load_prisms', 'write_cuboid_json', 'CUBOID_FORMAT']
 
 #: File name suffix -> reader, longest suffix first.
 _SUFFIXES = (('.osm.pbf', 'pbf'), ('.pbf', 'pbf'), ('.osm', 'osm'), ('.geojson', 'geojson'),
@@ -109,21 +111,54 @@ def load_map(path: os.PathLike, options: BuildingsConfig,
         or holds no usable building. The message names the file.
 
     """
-    path = pathlib.Path(path)
-    name = path.name.lower()
-    file_format = next((fmt for suffix, fmt in _SUFFIXES if name.endswith(suffix)), '')
-    if file_format == '':
-        raise MapLoadError(f'map {path}: unknown extension; expected one of '
-                           f'{", ".join(s for s, _ in _SUFFIXES)}')
-    if not path.exists():
-        raise MapLoadError(f'map {path}: file not found')
-    if not path.is_file():
-        raise MapLoadError(f'map {path}: not a regular file')
-    try:
-        with open(path, 'rb'):
-            pass
-    except OSError as err:
-        raise MapLoadError(f'map {path}: cannot read: {err.strerror}') from err
+    path = _checked(path)
+    read = _read(path, _format_of(path), options, origin)
+    if isinstance(read, ObstacleMap):
+        return read
+    buildings, origin, stats = _assemble(*read, options, origin, str(path))
+    cuboids = CuboidSet.from_buildings(buildings, options.cover_tolerance,
+                                       options.max_cuboids_per_building)
+    obstacle_map = ObstacleMap(origin=origin, cuboids=cuboids, source=str(path),
+                               buildings=tuple(buildings),
+                               stats=dataclasses.replace(stats, cuboids=len(cuboids)))
+    LOGGER.info('map %s: %d buildings (heights: %d tag, %d levels, %d default, %d geometry), '
+                '%d cuboids, over-coverage %.1f %%', path, len(buildings),
+                stats.height_from_tag, stats.height_from_levels, stats.height_defaulted,
+                stats.height_from_geometry, len(cuboids),
+                obstacle_map.cover_stats.over_coverage_pct)
+    return obstacle_map
+
+
+def load_prisms(path: os.PathLike, options: BuildingsConfig,
+                origin: Optional[GeodeticOrigin] = None) -> Tuple[PrismSet, GeodeticOrigin, str]:
+    """
+    Import only the exact model of a map: its buildings as convex prisms, no cuboid cover.
+
+    For the commands that need line of sight and service regions alone (``los``,
+    ``regions``): the cover is most of an import's time (about 2 s of 2.2 s for Helsinki) and
+    they do not use it. The same files, checks and errors as :func:`load_map`; a cuboid file's
+    prisms are its cuboids.
+
+    Returns
+    -------
+    tuple
+        (prisms, origin of the map frame, source), as ``load_map``'s ``prisms``, ``origin`` and
+        ``source``.
+
+    """
+    path = _checked(path)
+    read = _read(path, _format_of(path), options, origin)
+    if isinstance(read, ObstacleMap):
+        return read.prisms, read.origin, read.source
+    buildings, origin, _ = _assemble(*read, options, origin, str(path))
+    prisms = PrismSet.from_buildings(buildings)
+    LOGGER.info('map %s: %d buildings as %d convex prisms', path, len(buildings), len(prisms))
+    return prisms, origin, str(path)
+
+
+def _read(path: pathlib.Path, file_format: str, options: BuildingsConfig,
+          origin: Optional[GeodeticOrigin]):
+    """Return a cuboid file's ObstacleMap, or (features, skipped, frame) of any other map."""
     frame = None
     if file_format in ('pbf', 'osm'):
         features, skipped = read_osm(path, file_format, options.building_parts)
@@ -144,7 +179,30 @@ def load_map(path: os.PathLike, options: BuildingsConfig,
         else:
             raise MapLoadError(f'map {path}: JSON is neither a GeoJSON FeatureCollection, '
                                f'CityJSON ("type": "CityJSON") nor a {CUBOID_FORMAT} file')
-    return _assemble(features, skipped, options, origin, str(path), frame)
+    return features, skipped, frame
+
+
+def _format_of(path: pathlib.Path) -> str:
+    name = path.name.lower()
+    return next((fmt for suffix, fmt in _SUFFIXES if name.endswith(suffix)), '')
+
+
+def _checked(path: os.PathLike) -> pathlib.Path:
+    """Return the path if it is a readable file of a known map type, else raise MapLoadError."""
+    path = pathlib.Path(path)
+    if _format_of(path) == '':
+        raise MapLoadError(f'map {path}: unknown extension; expected one of '
+                           f'{", ".join(s for s, _ in _SUFFIXES)}')
+    if not path.exists():
+        raise MapLoadError(f'map {path}: file not found')
+    if not path.is_file():
+        raise MapLoadError(f'map {path}: not a regular file')
+    try:
+        with open(path, 'rb'):
+            pass
+    except OSError as err:
+        raise MapLoadError(f'map {path}: cannot read: {err.strerror}') from err
+    return path
 
 
 def _mesh_origin(path, options: BuildingsConfig,
@@ -159,13 +217,14 @@ def _mesh_origin(path, options: BuildingsConfig,
                        'the map origin (origin.lat_deg, origin.lon_deg)')
 
 
-def _assemble(features: Sequence[SourceFeature], skipped: Counter, options: BuildingsConfig,
-              origin: Optional[GeodeticOrigin], source: str,
-              frame: Optional[GeodeticOrigin] = None) -> ObstacleMap:
+def _assemble(features: Sequence[SourceFeature], skipped: Counter,
+              frame: Optional[GeodeticOrigin], options: BuildingsConfig,
+              origin: Optional[GeodeticOrigin], source: str) -> tuple:
     """
-    Turn building features into an ObstacleMap (heights, validity, projection, cover).
+    Turn building features into buildings (heights, validity, projection).
 
     The features are in lon/lat, or with ``frame`` in the ENU frame of that origin [m].
+    Returns (buildings, origin of the map frame, ImportStats without the cuboid count).
     """
     skipped = Counter(skipped)
     parts_in: List[shapely.Polygon] = []
@@ -222,23 +281,14 @@ def _assemble(features: Sequence[SourceFeature], skipped: Counter, options: Buil
             counts[heights.source] += 1
     if not buildings:
         raise MapLoadError(f'map {source}: no usable building (skipped: {dict(skipped)})')
-    cuboids = CuboidSet.from_buildings(buildings, options.cover_tolerance,
-                                       options.max_cuboids_per_building)
     stats = ImportStats(buildings=len(buildings), height_from_tag=counts['height'],
                         height_from_levels=counts['levels'],
                         height_defaulted=counts['default'], skipped=dict(skipped),
-                        height_from_geometry=counts['geometry'], cuboids=len(cuboids))
+                        height_from_geometry=counts['geometry'])
     if skipped:
         LOGGER.warning('map %s: %d buildings imported, skipped %s', source, len(buildings),
                        dict(skipped))
-    obstacle_map = ObstacleMap(origin=origin, cuboids=cuboids, source=source,
-                               buildings=tuple(buildings), stats=stats)
-    cover = obstacle_map.cover_stats
-    LOGGER.info('map %s: %d buildings (heights: %d tag, %d levels, %d default, %d geometry), '
-                '%d cuboids, over-coverage %.1f %%', source, len(buildings), counts['height'],
-                counts['levels'], counts['default'], counts['geometry'], len(cuboids),
-                cover.over_coverage_pct)
-    return obstacle_map
+    return buildings, origin, stats
 
 
 def _reframe(xy: np.ndarray, src: GeodeticOrigin, dst: GeodeticOrigin) -> np.ndarray:
