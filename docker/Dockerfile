@@ -88,6 +88,7 @@ RUN python3 -m pip install --no-cache-dir --break-system-packages --ignore-insta
       pandas==3.1.2 \
       pillow==13.0.0 \
       protobuf==7.37.0 \
+      pyarrow==26.0.1 \
       pyogrio==0.13.0 \
       pyparsing==3.3.3 \
       pyproj==3.7.2 \
@@ -99,7 +100,7 @@ RUN python3 -m pip install --no-cache-dir --break-system-packages --ignore-insta
       typing_extensions==4.16.0 \
       tzdata==2026.6 \
       urllib3==2.8.0 \
- && python3 -c 'import matplotlib, mavsdk, numpy, osmium, plotly, pymap3d, pymavlink, pyrosm, rosbags, scipy, shapely, yaml'
+ && python3 -c 'import matplotlib, mavsdk, numpy, osmium, plotly, pyarrow, pymap3d, pymavlink, pyrosm, rosbags, scipy, shapely, yaml'
 
 # The workspace: both packages. Built after the pip step so that rosidl's CMake finds the numpy
 # that the nodes import at run time (the generated Python bindings include numpy's headers).

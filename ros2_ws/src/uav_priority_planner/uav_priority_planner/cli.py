@@ -479,7 +479,7 @@ def console_main() -> None:
 
     ``los`` and ``regions`` then end the process with ``os._exit`` once their output is
     written and stdout and stderr are flushed: the interpreter's teardown of numba's and
-    pandas' state takes 0.6-0.9 s, a third of a ``los`` run on a million segments, and
+    pyarrow's state takes about 0.4 s, a sixth of a ``los`` run on a million segments, and
     frees nothing these commands still need (they start no thread or process that outlives
     them, and write their files through closed ``with`` blocks).
     """

@@ -3,8 +3,8 @@ Segment files of ``uav-planner los``: rows ``x0,y0,z0,x1,y1,z1`` [m] in, the sam
 
 The input is CSV: an optional header row (first cell ``x0``), comment lines (first character
 other than whitespace ``#``) and blank lines anywhere, then one segment per row, six numbers,
-ENU in metres. It is read in one piece: pandas' C parser takes the whole file (the same
-decimal-to-binary rounding as Python's ``float``; a test checks awkward values bit for bit),
+ENU in metres. It is read in one piece: pyarrow's CSV reader takes the whole file on every
+core (correctly rounded, as Python's ``float``; a test checks awkward values bit for bit),
 and the values are checked per column. Only when that fast path finds something wrong (a
 row of the wrong length, a cell that is not a number, a value that is not finite) is the
 file read again row by row with the ``csv`` module, to name the first bad row as before:
@@ -20,6 +20,7 @@ import csv
 from dataclasses import dataclass
 import io
 import os
+from typing import Union
 
 import numba
 import numpy as np
@@ -39,13 +40,14 @@ class Segments:
     ----------
     xyz_m : (n, 6) float
         x0, y0, z0, x1, y1, z1 of each segment, ENU [m], finite.
-    text : bytes
-        The n data rows' text, joined by line feeds (no line feed after the last).
+    text : bytes or memoryview
+        The n data rows' text, joined by line feeds (no line feed after the last); a view
+        into the file's bytes when they needed no change.
 
     """
 
     xyz_m: np.ndarray
-    text: bytes
+    text: Union[bytes, memoryview]
 
 
 def read_segments(path: os.PathLike) -> Segments:
@@ -91,28 +93,44 @@ def _plain_rows(raw: bytes):
     Return the data rows of a file with nothing to drop but its header, else None.
 
     Such a file (no comment, no blank line, line feeds only: what programs write) is passed
-    to the parser as it is, saving a split into rows.
+    to the parser as it is, saving a split into rows, and without a copy.
     """
     if b'#' in raw or b'\r' in raw or b'\n\n' in raw or raw[:1] in (b'\n', b''):
         return None
     end = raw.find(b'\n')
     start = end + 1 if end >= 0 and _is_header(raw[:end]) else 0
-    text = raw[start:]
-    return text[:-1] if text.endswith(b'\n') else text
+    return memoryview(raw)[start:len(raw) - 1 if raw.endswith(b'\n') else len(raw)]
 
 
-def _parse_fast(text: bytes):
-    """Return the (n, 6) values if every row is six finite numbers (pandas), else None."""
+def _parse_fast(text: Union[bytes, memoryview]):
+    """Return the (n, 6) values if every row is six finite numbers (pyarrow), else None."""
     if not text:
         return np.zeros((0, 6))
-    import pandas     # here, not at the top: importing it takes 0.3 s
+    import pyarrow
+    import pyarrow.csv
+    # Every cell must be a float64: a cell that is not a number fails the conversion, and
+    # a row of another length fails the parse. Nothing is read as missing: an empty cell,
+    # "NA" or "nan" fails too, or gives a NaN that the finite check refuses.
+    names = [f'c{i}' for i in range(len(COLUMNS))]
     try:
-        frame = pandas.read_csv(io.BytesIO(text), header=None, dtype=float, engine='c',
-                                skip_blank_lines=False)
-    except (ValueError, TypeError, pandas.errors.ParserError):
+        table = pyarrow.csv.read_csv(
+            pyarrow.BufferReader(text),
+            read_options=pyarrow.csv.ReadOptions(column_names=names),
+            parse_options=pyarrow.csv.ParseOptions(newlines_in_values=False,
+                                                   ignore_empty_lines=False),
+            convert_options=pyarrow.csv.ConvertOptions(
+                column_types={name: pyarrow.float64() for name in names},
+                null_values=[], strings_can_be_null=False, quoted_strings_can_be_null=False))
+    except (pyarrow.ArrowInvalid, pyarrow.ArrowTypeError):
         return None
-    values = frame.to_numpy(dtype=float)
-    if values.shape != (text.count(b'\n') + 1, 6) or not np.all(np.isfinite(values)):
+    if table.num_rows != np.count_nonzero(np.frombuffer(text, dtype=np.uint8) == 10) + 1:
+        return None
+    values = np.empty((table.num_rows, len(COLUMNS)))
+    for i, column in enumerate(table.columns):
+        if column.null_count:
+            return None
+        values[:, i] = column.to_numpy()
+    if not np.all(np.isfinite(values)):
         return None
     return values
 
@@ -161,7 +179,7 @@ def write_blocked(path: os.PathLike, comment: str, segments: Segments,
         out.write(body)
 
 
-def flag_rows(text: bytes, blocked: np.ndarray) -> np.ndarray:
+def flag_rows(text: Union[bytes, memoryview], blocked: np.ndarray) -> np.ndarray:
     """
     Return rows joined by line feeds, each followed by ``,0`` or ``,1`` and a line feed.
 
