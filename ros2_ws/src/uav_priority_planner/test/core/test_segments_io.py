@@ -1,7 +1,10 @@
 """Segment files: read in one piece and bit for bit, bad rows named, rows echoed with a flag."""
 
 import csv
+import io
 
+from hypothesis import event, given, settings
+from hypothesis import strategies as st
 import numpy as np
 import pytest
 
@@ -101,3 +104,43 @@ def test_rows_only_the_csv_module_reads_are_written_from_their_values(tmp_path):
     write_blocked(tmp_path / 'out.csv', 'c', seg, np.array([True, False]))
     assert (tmp_path / 'out.csv').read_text().splitlines()[2:] == [
         '1.0,2.0,3.0,4.0,5.0,6.0,1', '7.0,8.0,9.0,10.0,11.0,12.0,0']
+
+
+def _csv_and_float(text):
+    """Read rows as the csv module and float() do (the reference), or None if one fails."""
+    rows = [r for r in csv.reader(io.StringIO(text)) if ''.join(r).strip()]   # blank rows
+    if rows and rows[0][0].strip().lower() == 'x0':
+        rows = rows[1:]                                                      # a header
+    try:
+        values = [[float(v) for v in row] for row in rows]
+    except ValueError:
+        return None
+    if any(len(row) != 6 for row in values) or not np.all(np.isfinite(values)):
+        return None
+    return np.array(values).reshape(-1, 6)
+
+
+#: Characters of numbers, of near-numbers and of CSV quoting.
+_CELL_CHARS = '0123456789.eE+-_ \t"xinfaNd'
+
+
+#: A cell: mostly numbers as people and programs write them, sometimes anything near one.
+_CELL = st.one_of(st.sampled_from(AWKWARD), st.floats().map(repr),
+                  st.floats(width=32).map(lambda v: f'{v:.6g}'),
+                  st.integers(-10**20, 10**20).map(str), st.text(_CELL_CHARS, max_size=6))
+
+
+@settings(max_examples=400, deadline=None)
+@given(st.lists(st.lists(_CELL, min_size=6, max_size=6), min_size=1, max_size=3))
+def test_the_one_piece_read_agrees_with_csv_and_float(tmp_path_factory, cells):
+    # Whatever the fast path accepts, it reads as the csv module and float() would; what
+    # they refuse is refused, with a row named.
+    text = '\n'.join(','.join(row) for row in cells) + '\n'
+    path = _write(tmp_path_factory.mktemp('seg') / 'in.csv', text)
+    expected = _csv_and_float(text)
+    event('refused' if expected is None else 'read')
+    if expected is None:
+        with pytest.raises(InvalidInputError, match=r', row \d+: '):
+            read_segments(path)
+    else:
+        assert read_segments(path).xyz_m.tobytes() == expected.tobytes()
