@@ -66,3 +66,4 @@ planner:
     tournament: 3  # tournament size of the parent selection [-]
     lambda_: 0.1  # fitness factor lambda of the energy slack T_max - t_end (it also rewards short tours: keep it small next to the sum of w^I_w) [-]
     mu: 10000.0  # fitness reward mu per service point inside its area [s]
+uavs: []  # the fleet: a list of vehicles, each {name, station: {...}, mavlink_url, sysid, and any uav key}; empty: one vehicle, uav and station

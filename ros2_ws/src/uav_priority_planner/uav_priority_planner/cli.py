@@ -18,6 +18,7 @@ import argparse
 import os
 import sys
 import time
+from typing import Optional
 
 import numpy as np
 
@@ -70,13 +71,17 @@ def _cmd_plan(ns) -> int:
                  'planner.method': ns.method, 'planner.time_limit_s': ns.time_limit_s,
                  'planner.iterations': ns.iterations}
     config = load_config(ns.config, overrides)
+    if config.uavs and ns.figure:
+        raise InvalidInputError("plan --figure draws one vehicle's plan: for a fleet, plan "
+                                'first, then `uav-planner view --plan FILE --vehicle NAME`')
     t0 = time.monotonic()
     obstacle_map = _load_map(ns, config)
     users = read_users(ns.users, obstacle_map.origin)
+    if config.uavs:
+        return _plan_fleet(ns, config, obstacle_map, users, t0)
     result = plan_mission(obstacle_map, users, config)
     if result.plan is None:
-        print(f'uav-planner plan: {result.status}: {result.message}', file=sys.stderr)
-        return 2 if result.status == 'unsafe' else 1
+        return _no_plan(result)
     result.plan.write_json(ns.out)
     if ns.figure:
         from .view.png import plot_plan
@@ -90,6 +95,30 @@ def _cmd_plan(ns) -> int:
              else 'clear of every obstacle by > 100 m')
           + f' (clearance {config.uav.clearance_m:g} m, ceiling '
           f'{config.uav.max_altitude_m:g} m)')
+    print(f'wrote {ns.out} in {time.monotonic() - t0:.1f} s')
+    return 0 if result.plan.feasible else 3
+
+
+def _no_plan(result) -> int:
+    """Say why planning gave no plan; return the exit code (2: unsafe, else 1)."""
+    print(f'uav-planner plan: {result.status}: {result.message}', file=sys.stderr)
+    return 2 if result.status == 'unsafe' else 1
+
+
+def _plan_fleet(ns, config, obstacle_map, users, t0: float) -> int:
+    """Plan the fleet of ``config.uavs`` and write the fleet plan file."""
+    from .core.fleet_plan import plan_fleet
+    result = plan_fleet(obstacle_map, users, config)
+    if result.plan is None:
+        return _no_plan(result)
+    result.plan.write_json(ns.out)
+    print(result.plan.summary())
+    for v in result.plan.vehicles:
+        if v.plan is not None:
+            closest = v.plan.stats['closest_clearance_m']
+            levels = ', '.join(f'{h:g}' for h in v.plan.stats['levels_m'])
+            print(f'{v.name}: flight levels {levels} m, closest leg '
+                  + (f'{closest:.2f} m' if closest is not None else 'clear by > 100 m'))
     print(f'wrote {ns.out} in {time.monotonic() - t0:.1f} s')
     return 0 if result.plan.feasible else 3
 
@@ -205,15 +234,56 @@ def _cmd_scenario(ns) -> int:
     return 0
 
 
-def _read_plan(path: str):
-    """Return the plan of a plan JSON file; InvalidInputError names the file on failure."""
+def _read_any_plan(path: str):
+    """Return the Plan or FleetPlan of a plan file; InvalidInputError names the file."""
+    import json
+
+    from .core.fleet_plan import FleetPlan, is_fleet_plan
     from .core.plan import Plan
     try:
-        return Plan.read_json(path)
+        with open(path, encoding='utf-8') as src:
+            data = json.load(src)
+        return (FleetPlan.from_json_dict(data) if is_fleet_plan(data)
+                else Plan.from_json_dict(data))
     except OSError as err:
         raise InvalidInputError(f'plan file {path}: cannot read: {err.strerror}') from err
     except ValueError as err:
         raise InvalidInputError(f'plan file {path}: {err}') from err
+
+
+def _read_plan(path: str, vehicle: Optional[str] = None):
+    """
+    Return the plan of a plan file, or of vehicle ``vehicle`` of a fleet plan file.
+
+    InvalidInputError names the file on failure, and what to give for a fleet plan.
+    """
+    from .core.fleet_plan import FleetPlan
+    plan = _read_any_plan(path)
+    if not isinstance(plan, FleetPlan):
+        if vehicle is not None:
+            raise InvalidInputError(f'plan file {path}: --vehicle {vehicle}: not a fleet plan')
+        return plan
+    names = ', '.join(v.name for v in plan.vehicles)
+    if vehicle is None:
+        raise InvalidInputError(f'plan file {path} is a fleet plan ({names}): give --vehicle '
+                                'NAME')
+    try:
+        chosen = plan.vehicle(vehicle)
+    except InvalidInputError as err:
+        raise InvalidInputError(f'plan file {path}: {err}') from err
+    if chosen.plan is None:
+        raise InvalidInputError(f'plan file {path}: vehicle {vehicle} stays at its station '
+                                '(no plan)')
+    return chosen.plan
+
+
+def _limits(config, vehicle: Optional[str]):
+    """Return the clearance and airspace of vehicle ``vehicle`` of the config (or its uav)."""
+    from .core.safety import SafetyLimits
+    for v in config.uavs:
+        if v.name == vehicle:
+            return SafetyLimits.of(v.uav)
+    return SafetyLimits.of(config.uav)
 
 
 def _read_safe_plan(ns):
@@ -222,13 +292,15 @@ def _read_safe_plan(ns):
 
     A plan file can be edited by hand: before a plan leaves as a mission or an upload, it
     is checked again over the map (``--map``, in the plan's own frame) with the config's
-    clearance and airspace (:func:`core.safety.require_safe`; UnsafePlanError: exit 2).
+    clearance and airspace (:func:`core.safety.require_safe`; UnsafePlanError: exit 2); for
+    a vehicle of a fleet plan (``--vehicle``), that vehicle's in the config's ``uavs``.
     """
-    from .core.safety import require_safe, SafetyLimits
-    plan = _read_plan(ns.plan)
+    from .core.safety import require_safe
+    vehicle = getattr(ns, 'vehicle', None)
+    plan = _read_plan(ns.plan, vehicle)
     config = load_config(ns.config)
     ns.origin = ns.origin or plan.origin
-    report = require_safe(plan, _load_map(ns, config), SafetyLimits.of(config.uav))
+    report = require_safe(plan, _load_map(ns, config), _limits(config, vehicle))
     print(report.summary(), file=sys.stderr)
     return plan
 
@@ -246,18 +318,71 @@ def _cmd_export(ns) -> int:
 
 
 def _cmd_upload(ns) -> int:
+    from .core.fleet_plan import FleetPlan
     from .core.mission import mission_items_from_plan
+    from .core.safety import require_safe
     from .mavlink.upload import upload_mission, UploadConfig
-    plan = _read_safe_plan(ns)
-    items = mission_items_from_plan(plan, ns.acceptance_radius_m, profile=ns.profile)
-    # The profile says what the vehicle keeps of each item (ArduPilot: its own home at 0).
-    params = UploadConfig(profile=ns.profile, signing_key=ns.signing_key or '')
-    result = upload_mission(ns.url, items, timeout_s=ns.timeout_s, params=params)
-    if not result.success:
-        print(f'uav-planner upload: failed ({result.error}): {result.message}', file=sys.stderr)
-        return 1
-    print(f'{ns.profile} {result.message} in {result.elapsed_s:.1f} s ({ns.url})')
-    return 0
+    read = _read_any_plan(ns.plan)
+    config = load_config(ns.config)
+    # (name, plan, url, sysid) of every vehicle to upload to, all resolved before any upload.
+    if isinstance(read, FleetPlan):
+        urls = _fleet_urls(ns.url or [], read)
+        chosen = [read.vehicle(ns.vehicle)] if ns.vehicle else [
+            v for v in read.vehicles if v.plan is not None]
+        jobs = []
+        for v in chosen:
+            if v.plan is None:
+                raise InvalidInputError(f'vehicle {v.name} stays at its station (no '
+                                        'plan)')
+            url = urls.get(v.name, v.mavlink_url)
+            if url is None:
+                raise InvalidInputError(f'vehicle {v.name}: no MAVLink URL: give --url '
+                                        f'{v.name}=URL, or mavlink_url in its uavs entry')
+            jobs.append((v.name, v.plan, url, v.sysid))
+    else:
+        if ns.vehicle is not None:
+            raise InvalidInputError(f'plan file {ns.plan}: --vehicle {ns.vehicle}: not a fleet '
+                                    'plan')
+        if not ns.url or len(ns.url) != 1:
+            raise InvalidInputError('give one --url (the vehicle of the plan)')
+        jobs = [(None, read, ns.url[0], 0)]
+    first = jobs[0][1] if jobs else None
+    ns.origin = ns.origin or (first.origin if first is not None else None)
+    obstacle_map = _load_map(ns, config)
+    for name, plan, _, _ in jobs:
+        report = require_safe(plan, obstacle_map, _limits(config, name))
+        print((f'{name}: ' if name else '') + report.summary(), file=sys.stderr)
+    failed = []
+    for name, plan, url, sysid in jobs:
+        items = mission_items_from_plan(plan, ns.acceptance_radius_m, profile=ns.profile)
+        # The profile says what the vehicle keeps of each item (ArduPilot: its own home at 0).
+        params = UploadConfig(profile=ns.profile, signing_key=ns.signing_key or '',
+                              target_system=sysid)
+        result = upload_mission(url, items, timeout_s=ns.timeout_s, params=params)
+        who = f'{name} (system {sysid}) ' if name else ''
+        if not result.success:
+            print(f'uav-planner upload: {who}failed ({result.error}): {result.message}',
+                  file=sys.stderr)
+            failed.append(name or url)
+            continue
+        print(f'{who}{ns.profile} {result.message} in {result.elapsed_s:.1f} s ({url})')
+    if failed and len(jobs) > 1:
+        print(f'uav-planner upload: {len(failed)} of {len(jobs)} vehicles failed: '
+              f'{", ".join(failed)}', file=sys.stderr)
+    return 1 if failed else 0
+
+
+def _fleet_urls(given: list, fleet) -> dict:
+    """Return {vehicle name: URL} of ``--url NAME=URL`` arguments (names checked)."""
+    names = {v.name for v in fleet.vehicles}
+    urls = {}
+    for text in given:
+        name, sep, url = text.partition('=')
+        if not sep or name not in names or not url:
+            raise InvalidInputError(f'--url {text!r}: a fleet plan takes --url NAME=URL '
+                                    f'with NAME one of {", ".join(sorted(names))}')
+        urls[name] = url
+    return urls
 
 
 def _check_flown(plan, obstacle_map, record, acceptance_radius_m: float):
@@ -281,7 +406,7 @@ def _cmd_view(ns) -> int:
                                 'figure, with --flight) or both')
     if ns.figure is not None and ns.flight is None:
         raise InvalidInputError('view: --figure draws planned vs flown: give --flight too')
-    plan = _read_plan(ns.plan)
+    plan = _read_plan(ns.plan, ns.vehicle)
     record = read_flight_json(ns.flight) if ns.flight is not None else None
     config = load_config(ns.config)
     # The map in the plan's own frame, so that both line up.
@@ -381,6 +506,7 @@ def _parser() -> argparse.ArgumentParser:
                        'or QGC WPL 110 file')
     _add_map_args(e)
     e.add_argument('--plan', required=True, help='plan JSON to read')
+    e.add_argument('--vehicle', help='with a fleet plan: the vehicle whose plan to export')
     e.add_argument('--format', required=True, choices=('plan', 'wpl'),
                    help='plan: QGroundControl .plan JSON; wpl: QGC WPL 110 text')
     e.add_argument('--profile', required=True, choices=('px4', 'ardupilot'),
@@ -395,9 +521,12 @@ def _parser() -> argparse.ArgumentParser:
     u = sub.add_parser('upload', help="upload a plan's mission over MAVLink and verify it by "
                        'downloading it back (exit 0 only when the vehicle holds it)')
     _add_map_args(u)
-    u.add_argument('--plan', required=True, help='plan JSON to read')
-    u.add_argument('--url', required=True,
-                   help='vehicle connection, e.g. udpout:127.0.0.1:14550 (pymavlink URL)')
+    u.add_argument('--plan', required=True, help='plan JSON (or fleet plan JSON) to read')
+    u.add_argument('--url', action='append',
+                   help='vehicle connection, e.g. udpout:127.0.0.1:14550 (pymavlink URL); '
+                   'for a fleet plan NAME=URL, once per vehicle (default: its mavlink_url)')
+    u.add_argument('--vehicle', help="with a fleet plan: upload only this vehicle's plan "
+                   '(default: every vehicle that flies)')
     u.add_argument('--profile', required=True, choices=('px4', 'ardupilot'),
                    help='autopilot (ardupilot: a home item at seq 0)')
     u.add_argument('--timeout-s', type=float, default=60.0,
@@ -408,6 +537,7 @@ def _parser() -> argparse.ArgumentParser:
     v = sub.add_parser('view', help='an interactive 3D view of a plan over its city (HTML, '
                        'plotly)')
     v.add_argument('--plan', required=True, help='plan JSON to show')
+    v.add_argument('--vehicle', help='with a fleet plan: the vehicle whose plan to show')
     _add_map_args(v)
     v.add_argument('--out', help='HTML file to write (the 3D view)')
     v.add_argument('--cdn', action='store_true',
@@ -421,6 +551,7 @@ def _parser() -> argparse.ArgumentParser:
                        'AUTO, land; record the track and check it against the plan')
     _add_map_args(f)
     f.add_argument('--plan', required=True, help='the plan JSON whose mission was uploaded')
+    f.add_argument('--vehicle', help='with a fleet plan: the vehicle that flies')
     f.add_argument('--url', required=True, help='vehicle connection (uav-planner sitl prints '
                    'it), e.g. tcp:127.0.0.1:5760')
     f.add_argument('--profile', required=True, choices=('px4', 'ardupilot'), help='autopilot')

@@ -439,6 +439,11 @@ def test_a_wrong_mission_is_named():
     fake.start()
     try:
         result = fly_mission(fake.url, 'px4', 8, FAST)
+        # fly_mission returns once its MISSION_ACK is sent: let the fake read it (a loaded
+        # machine stopped it first once), within a bound.
+        until = time.monotonic() + 5.0
+        while fake.mission_acks == 0 and time.monotonic() < until:
+            time.sleep(0.01)
     finally:
         fake.stop_event.set()
         fake.join(timeout=5)

@@ -5,6 +5,7 @@ The problem's parameters, in one documented YAML config (defaults below; README 
 flags or ROS parameters) and validates everything, naming any bad key.
 """
 
+import dataclasses
 from dataclasses import dataclass, field
 from typing import Optional
 
@@ -277,8 +278,46 @@ class PlannerConfig:
 
 
 @dataclass(frozen=True)
+class VehicleConfig:
+    """
+    One vehicle of the fleet: its name, its own ``uav`` settings and station, its link.
+
+    Attributes
+    ----------
+    name : str
+        Unique name (the plan's and the bridge's key of this vehicle).
+    uav : UavConfig
+        Its speed, T_max, airspace (ceiling, floor, clearance), altitudes and autopilot.
+    station : StationConfig
+        Its charging station.
+    mavlink_url : str or None
+        Where its autopilot listens (e.g. ``udpin:127.0.0.1:14540``); None: given at upload.
+    sysid : int
+        Its MAVLink system id (1-255).
+
+    """
+
+    name: str
+    uav: UavConfig
+    station: StationConfig
+    mavlink_url: Optional[str] = None
+    sysid: int = 1
+
+
+#: Keys of a ``uavs`` entry besides the ``uav`` fields it may set.
+_VEHICLE_KEYS = ('name', 'station', 'mavlink_url', 'sysid')
+
+
+@dataclass(frozen=True)
 class Config:
-    """Every parameter of the problem."""
+    """
+    Every parameter of the problem.
+
+    ``uavs`` is the fleet: a list of vehicles, each a mapping with a unique ``name``, any
+    field of ``uav`` (the top-level ``uav`` values are the defaults of each), a ``station``
+    mapping (default: the top-level ``station``), a ``mavlink_url`` and a ``sysid``. Empty
+    (the default): one vehicle, ``uav`` from ``station`` (:meth:`vehicles`).
+    """
 
     origin: OriginConfig = field(default_factory=OriginConfig)
     buildings: BuildingsConfig = field(default_factory=BuildingsConfig)
@@ -287,6 +326,54 @@ class Config:
     link: LinkConfig = field(default_factory=LinkConfig)
     service_area: ServiceAreaConfig = field(default_factory=ServiceAreaConfig)
     planner: PlannerConfig = field(default_factory=PlannerConfig)
+    uavs: tuple = field(default=(), metadata={
+        'doc': 'the fleet: a list of vehicles, each {name, station: {...}, mavlink_url, sysid,'
+               ' and any uav key}; empty: one vehicle, uav and station'})
+
+    def __post_init__(self) -> None:
+        if not isinstance(self.uavs, (list, tuple)):
+            raise ConfigError(f'uavs must be a list of vehicles, got {type(self.uavs).__name__}')
+        fleet = tuple(v if isinstance(v, VehicleConfig) else self._vehicle(i, v)
+                      for i, v in enumerate(self.uavs))
+        names = [v.name for v in fleet]
+        for i, name in enumerate(names):
+            if name in names[:i]:
+                raise ConfigError(f'uavs[{i}].name {name!r} is used twice')
+        object.__setattr__(self, 'uavs', fleet)
+
+    def _vehicle(self, i: int, entry) -> VehicleConfig:
+        """Return the VehicleConfig of ``uavs[i]``, its ``uav`` keys over the top-level ones."""
+        where = f'uavs[{i}]'
+        if not isinstance(entry, dict):
+            raise ConfigError(f'{where} must be a mapping, got {type(entry).__name__}')
+        uav_keys = {f.name for f in dataclasses.fields(UavConfig)}
+        unknown = sorted(set(entry) - uav_keys - set(_VEHICLE_KEYS))
+        if unknown:
+            raise ConfigError(f"unknown config key '{where}.{unknown[0]}' (known: "
+                              f'{", ".join(sorted(uav_keys | set(_VEHICLE_KEYS)))})')
+        name = entry.get('name')
+        if not isinstance(name, str) or not name.strip():
+            raise ConfigError(f'{where}.name must be a non-empty string, got {name!r}')
+        uav = dataclasses.asdict(self.uav)
+        uav.update({k: v for k, v in entry.items() if k in uav_keys})
+        vehicle_uav = from_mapping(UavConfig, uav, f'{where}.')
+        station = (self.station if entry.get('station') is None
+                   else from_mapping(StationConfig, entry['station'], f'{where}.'))
+        url = entry.get('mavlink_url')
+        if url is not None and (not isinstance(url, str) or not url.strip()):
+            raise ConfigError(f'{where}.mavlink_url must be a non-empty string, got {url!r}')
+        sysid = entry.get('sysid', i + 1)
+        if isinstance(sysid, bool) or not isinstance(sysid, int) or not 1 <= sysid <= 255:
+            raise ConfigError(f'{where}.sysid must be an integer in 1..255, got {sysid!r}')
+        return VehicleConfig(name.strip(), vehicle_uav, station, url, sysid)
+
+    def vehicles(self) -> tuple:
+        """Return the fleet: ``uavs``, or the one vehicle of ``uav`` and ``station``."""
+        return self.uavs or (VehicleConfig('uav1', self.uav, self.station),)
+
+    def for_vehicle(self, vehicle: VehicleConfig) -> 'Config':
+        """Return this config with ``uav`` and ``station`` those of ``vehicle``, no fleet."""
+        return dataclasses.replace(self, uav=vehicle.uav, station=vehicle.station, uavs=())
 
 
 def load_config(path=None, overrides: Optional[dict] = None) -> Config:
@@ -355,6 +442,8 @@ def default_config_yaml() -> str:
         for level in range(depth, len(path)):
             lines.append(f'{"  " * level}{path[level]}:')
         opened = path
+        if isinstance(value, tuple):
+            value = list(value)
         text = 'null' if value is None else yaml.safe_dump(value).splitlines()[0]
         lines.append(f'{"  " * len(path)}{name}: {text}  # {f.metadata.get("doc", "")}')
     return '\n'.join(lines) + '\n'

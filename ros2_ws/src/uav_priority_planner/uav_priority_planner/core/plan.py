@@ -133,7 +133,7 @@ class Plan:
             'waypoints': [{'x_m': w.x_m, 'y_m': w.y_m, 'z_m': w.z_m, 't_s': w.t_s,
                            'serves': list(w.serves), 'dwell_s': w.dwell_s}
                           for w in self.waypoints],
-            'users': [_user_to_json(u) for u in self.users],
+            'users': [user_to_json(u) for u in self.users],
             'objective': self.objective,
             'mission_time_s': self.mission_time_s,
             'feasible': self.feasible,
@@ -166,7 +166,7 @@ class Plan:
                 link=LinkConfig(**data['link']),
                 waypoints=tuple(_waypoint_from_json(i, w)
                                 for i, w in enumerate(data['waypoints'])),
-                users=tuple(_user_from_json(u) for u in data['users']),
+                users=tuple(user_from_json(u) for u in data['users']),
                 objective=float(data['objective']),
                 mission_time_s=float(data['mission_time_s']),
                 feasible=bool(data['feasible']),
@@ -204,7 +204,8 @@ def _waypoint_from_json(index: int, w: dict) -> Waypoint:
         raise InvalidInputError(f'plan: waypoint {index}: {err}') from err
 
 
-def _user_to_json(u: PlannedUser) -> dict:
+def user_to_json(u: PlannedUser) -> dict:
+    """Return a planned user as the plan file's user object."""
     sx = u.service_xyz_m if u.service_xyz_m is not None else (None, None, None)
     return {
         'id': u.user_id, 'w': u.w,
@@ -215,7 +216,8 @@ def _user_to_json(u: PlannedUser) -> dict:
     }
 
 
-def _user_from_json(d: dict) -> PlannedUser:
+def user_from_json(d: dict) -> PlannedUser:
+    """Return the planned user of a plan file's user object (InvalidInputError names it)."""
     pos = d['position']
     served = bool(d['served'])
     service = (float(d['x_m']), float(d['y_m']), float(d['z_m'])) if served else None

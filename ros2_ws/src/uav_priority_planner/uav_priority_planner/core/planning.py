@@ -9,7 +9,7 @@ import dataclasses
 from dataclasses import dataclass
 import math
 import time
-from typing import Optional, Sequence
+from typing import Callable, Optional, Sequence
 
 import numpy as np
 import shapely
@@ -153,6 +153,91 @@ def travel_of(config: Config, obstacle_map: ObstacleMap, service: tuple) -> Trav
                         uav.clearance_m)
 
 
+def service_areas(obstacle_map: ObstacleMap, users: Sequence[GroundUser], config: Config,
+                  altitudes: tuple, los: LosIndex, progress: ProgressCallback = None,
+                  t0: Optional[float] = None) -> list:
+    """
+    Return every user's service area (Algorithm 3) at the altitudes, a stack if several.
+
+    Each level's area leaves out where the vehicle cannot be (the footprints grown by
+    ``uav.clearance_m``, :func:`core.transit.keep_out`) and keeps its points
+    ``service_area.margin_m`` inside the exact region. ``progress`` gets a 'service_areas'
+    record per user, its ``elapsed_s`` counted from ``t0`` (default: now).
+    """
+    t0 = time.monotonic() if t0 is None else t0
+    uav = config.uav
+    no_go = [keep_out(obstacle_map.cuboids, h, uav.clearance_m) for h in altitudes]
+    margin = config.service_area.point_margin_m(uav.autopilot)
+    areas = []
+    for i, user in enumerate(users):
+        levels = [service_area_grid(user, config.link, h, config.service_area.grid_spacing_m,
+                                    los, keep_out=zone, margin_m=margin)
+                  for h, zone in zip(altitudes, no_go)]
+        areas.append(levels[0] if len(levels) == 1 else ServiceAreaStack(levels))
+        if progress is not None:
+            progress(Progress('service_areas', i + 1, len(users), math.nan,
+                              time.monotonic() - t0, 0))
+    return areas
+
+
+def relay(progress: ProgressCallback, t0: float) -> ProgressCallback:
+    """Return a callback passing each optimizer record on with ``elapsed_s`` from ``t0``."""
+    def optimizing(record: Progress) -> None:
+        if progress is not None:
+            progress(dataclasses.replace(record, elapsed_s=time.monotonic() - t0))
+    return optimizing
+
+
+def drop_until_fits(servable: list, user_of: Callable, attempt: Callable, config: Config,
+                    deadline: float) -> tuple:
+    """
+    Plan the servable users, dropping the lowest priorities until the plan fits T_max.
+
+    The energy rule: if no solution serves everyone within T_max, the lowest priority (ties
+    by id) is dropped and the rest planned again, until it fits; all attempts share the time
+    until ``deadline``. If not even the highest priority fits (or time runs out), the first
+    attempt, over every servable user, is the answer (infeasible, nobody dropped).
+
+    Parameters
+    ----------
+    servable
+        The users' entries (areas or indices) to plan for.
+    user_of
+        Returns the :class:`GroundUser` of an entry.
+    attempt
+        ``attempt(entries, settings) -> (result, problem)``: one optimizer run with
+        ``config.planner`` and the time left; the result has ``success``, ``feasible`` and
+        ``status``.
+    config
+        The config (its planner settings).
+    deadline
+        ``time.monotonic()`` at which planning ends.
+
+    Returns
+    -------
+    ((result, problem), dropped entries, fits)
+
+    """
+    kept = list(servable)
+    dropped = []
+    first = None
+    while True:
+        settings = dataclasses.replace(config.planner, time_limit_s=max(
+            deadline - time.monotonic(), MIN_ATTEMPT_S))
+        result, problem = attempt(kept, settings)
+        first = first or (result, problem)
+        fits = result.success and result.feasible
+        if (fits or result.status in ('too_large', 'cancelled') or len(kept) == 1
+                or time.monotonic() >= deadline):
+            break
+        victim = min(kept, key=lambda e: (user_of(e).w, user_of(e).user_id))
+        kept = [e for e in kept if e is not victim]
+        dropped.append(victim)
+    if not fits:
+        return first, [], False
+    return (result, problem), dropped, True
+
+
 def plan_mission(obstacle_map: ObstacleMap, users: Sequence[GroundUser], config: Config,
                  progress: ProgressCallback = None, stop: StopRequest = None,
                  warm_start: Optional[Plan] = None) -> PlanResult:
@@ -208,51 +293,19 @@ def plan_mission(obstacle_map: ObstacleMap, users: Sequence[GroundUser], config:
     altitudes = service_altitudes(config, obstacle_map)
     travel = travel_of(config, obstacle_map, altitudes)
     los = LosIndex(obstacle_map.prisms)
-    no_go = [keep_out(obstacle_map.cuboids, h, uav.clearance_m) for h in altitudes]
-    margin = config.service_area.point_margin_m(uav.autopilot)
-    areas = []
-    for i, user in enumerate(users):
-        levels = [service_area_grid(user, config.link, h, config.service_area.grid_spacing_m,
-                                    los, keep_out=zone, margin_m=margin)
-                  for h, zone in zip(altitudes, no_go)]
-        areas.append(levels[0] if len(levels) == 1 else ServiceAreaStack(levels))
-        if progress is not None:
-            progress(Progress('service_areas', i + 1, len(users), math.nan,
-                              time.monotonic() - t0, 0))
+    areas = service_areas(obstacle_map, users, config, altitudes, los, progress, t0)
     servable = [a for a in areas if not a.empty]
     if not servable:
         return PlanResult('no_service_area', False, 'no user has a service area', None,
                           tuple(areas))
 
-    def optimizing(record: Progress) -> None:
-        if progress is not None:
-            progress(dataclasses.replace(record, elapsed_s=time.monotonic() - t0))
+    def attempt(kept: list, settings):
+        problem = Problem(kept, vehicle, config.planner.iw, los, _warm_points(warm_start, kept),
+                          travel)
+        return solve(problem, settings, relay(progress, t0), stop), problem
 
-    # Energy: if no tour serves everyone within T_max, drop the lowest priority (ties by id)
-    # and plan again, until the rest fits; the dropped users are reported with reason
-    # 'energy'. All attempts share planner.time_limit_s.
-    deadline = t0 + config.planner.time_limit_s
-    dropped = []
-    first = None
-    while True:
-        problem = Problem(servable, vehicle, config.planner.iw, los,
-                          _warm_points(warm_start, servable), travel)
-        settings = dataclasses.replace(config.planner,
-                                       time_limit_s=max(deadline - time.monotonic(),
-                                                        MIN_ATTEMPT_S))
-        result = solve(problem, settings, optimizing, stop)
-        first = first or (result, problem)
-        fits = result.tour is not None and result.feasible
-        if (fits or result.status in ('too_large', 'cancelled') or len(servable) == 1
-                or time.monotonic() >= deadline):
-            break
-        victim = min(servable, key=lambda a: (a.user.w, a.user.user_id))
-        servable = [a for a in servable if a is not victim]
-        dropped.append(victim)
-    if not fits:
-        # Not even the highest priority fits (or time ran out): report the first attempt,
-        # over every servable user, as infeasible.
-        (result, problem), dropped = first, []
+    (result, problem), dropped, fits = drop_until_fits(
+        servable, lambda a: a.user, attempt, config, t0 + config.planner.time_limit_s)
     cancelled = result.status == 'cancelled' or (stop is not None and stop())
     if result.tour is None:
         status = ('cancelled' if cancelled else
@@ -275,7 +328,7 @@ def plan_mission(obstacle_map: ObstacleMap, users: Sequence[GroundUser], config:
     if unserved:
         message += f'; {len(unserved)} user(s) not served: ' + ', '.join(
             f'{u.user_id} ({u.reason})' for u in unserved)
-    plan = _with_stats(plan, result, time.monotonic() - t0, travel, safety)
+    plan = with_stats(plan, result, time.monotonic() - t0, travel, safety)
     return PlanResult(status, True, message, plan, tuple(areas))
 
 
@@ -287,7 +340,8 @@ def _warm_points(plan: Optional[Plan], servable) -> tuple:
     return tuple(known.get(a.user.user_id) for a in servable)
 
 
-def _with_stats(plan: Plan, result, total_s: float, travel, safety) -> Plan:
+def with_stats(plan: Plan, result, total_s: float, travel, safety) -> Plan:
+    """Return ``plan`` with the run's statistics (optimizer, transit, closest clearance)."""
     stats = {**plan.stats, 'iterations': result.iterations, 'optimizer_s': result.elapsed_s,
              'time_to_best_s': result.time_to_best_s, 'total_s': total_s,
              'optimizer_status': result.status,

@@ -11,12 +11,12 @@ import numpy as np
 from .geometry.los import LosIndex
 from .geometry.visibility import PlanarVisibility
 from .obstacles import CuboidSet
-from .optimize import kernels
+from .optimize import fleet_kernels, kernels
 from .segments_io import flag_rows
 
 
 def main() -> int:
-    """Compile the line-of-sight, transit-graph, optimizer and segment-file kernels."""
+    """Compile the line-of-sight, transit-graph, optimizer, fleet and segment-file kernels."""
     box = CuboidSet(np.array([[0.0, 0.0]]), np.array([2.0]), np.array([2.0]), np.zeros(1),
                     np.zeros(1), np.array([5.0]))
     LosIndex(box).blocked(np.array([[-5.0, 0.0, 1.0]]), np.array([[5.0, 0.0, 1.0]]))
@@ -25,6 +25,7 @@ def main() -> int:
     graph.distances(ends)
     graph.path(ends[0], ends[1])
     kernels.warm_up()
+    fleet_kernels.warm_up()
     flag_rows(b'0,0,0,1,1,1', np.ones(1, dtype=bool))
     return 0
 

@@ -160,6 +160,8 @@ class VehicleProcess:
     start_timeout_s
         Wait this long for the 'vehicle: listening' line [s] (see :meth:`wait_line`); None:
         return at once (the vehicle starts while the caller goes on).
+    sysid
+        ``--sysid``: the vehicle's MAVLink system id.
 
     Raises
     ------
@@ -175,7 +177,8 @@ class VehicleProcess:
 
     def __init__(self, out: Union[str, os.PathLike], port: Optional[int] = None,
                  duration_s: float = 60.0, missions: int = 1, fly_period_s: float = 0.0,
-                 linger_s: float = 3.0, start_timeout_s: Optional[float] = 15.0) -> None:
+                 linger_s: float = 3.0, start_timeout_s: Optional[float] = 15.0,
+                 sysid: int = 1) -> None:
         self.port = free_udp_port() if port is None else port
         #: Where a ground station reaches the vehicle.
         self.url = f'udpout:127.0.0.1:{self.port}'
@@ -190,7 +193,8 @@ class VehicleProcess:
             [sys.executable, '-m', 'uav_priority_planner.mavlink.sim_vehicle',
              '--url', self.listen_url, '--out', str(self.out),
              '--duration-s', str(duration_s), '--missions', str(missions),
-             '--fly-period-s', str(fly_period_s), '--linger-s', str(linger_s)],
+             '--fly-period-s', str(fly_period_s), '--linger-s', str(linger_s),
+             '--sysid', str(sysid)],
             stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=env)
         self._lines = queue.Queue()
         self._ended = False
@@ -309,12 +313,17 @@ def _forward_log(level, message: str, _file: Optional[str], _line: int) -> bool:
     return True
 
 
-def _problems(duration_s, expect_missions, linger_s, fly_period_s) -> list:
+#: MAVLink component id of the vehicle's autopilot (MAV_COMP_ID_AUTOPILOT1).
+_AUTOPILOT_COMPONENT = 1
+
+
+def _problems(duration_s, expect_missions, linger_s, fly_period_s, sysid) -> list:
     """Return what is wrong with the arguments of :func:`run_vehicle`, one message each."""
     checks = (lambda: real(duration_s, 'duration_s', lo=0.0, lo_open=True, unit='s'),
               lambda: real(linger_s, 'linger_s', lo=0.0, unit='s'),
               lambda: real(fly_period_s, 'fly_period_s', lo=0.0, unit='s'),
-              lambda: integer(expect_missions, 'expect_missions', lo=0))
+              lambda: integer(expect_missions, 'expect_missions', lo=0),
+              lambda: integer(sysid, 'sysid', lo=1, hi=255))
     problems = []
     for check in checks:
         try:
@@ -325,7 +334,7 @@ def _problems(duration_s, expect_missions, linger_s, fly_period_s) -> list:
 
 
 def run_vehicle(url: str, out_path: str, duration_s: float, expect_missions: int = 1,
-                linger_s: float = 3.0, fly_period_s: float = 0.0) -> int:
+                linger_s: float = 3.0, fly_period_s: float = 0.0, sysid: int = 1) -> int:
     """
     Run the vehicle until ``expect_missions`` missions arrived or ``duration_s`` passed.
 
@@ -345,6 +354,8 @@ def run_vehicle(url: str, out_path: str, duration_s: float, expect_missions: int
     fly_period_s
         Complete the current item of an accepted mission every this many seconds [s], >= 0;
         0: do not fly.
+    sysid
+        The vehicle's MAVLink system id (1-255; its autopilot component is 1).
 
     Returns
     -------
@@ -354,11 +365,11 @@ def run_vehicle(url: str, out_path: str, duration_s: float, expect_missions: int
         cannot be written.
 
     """
-    problems = _problems(duration_s, expect_missions, linger_s, fly_period_s)
+    problems = _problems(duration_s, expect_missions, linger_s, fly_period_s, sysid)
     if problems:
         print('\n'.join(problems), file=sys.stderr, flush=True)
         return 2
-    from mavsdk import ComponentType, Configuration, ConnectionResult, log_subscribe, Mavsdk
+    from mavsdk import Configuration, ConnectionResult, log_subscribe, Mavsdk
     from mavsdk.plugins.mission_raw_server.mission_raw_server import MissionRawServer
 
     deadline = time.monotonic() + duration_s
@@ -377,7 +388,7 @@ def run_vehicle(url: str, out_path: str, duration_s: float, expect_missions: int
         events.put(('clear', None, None))
 
     log_subscribe(_forward_log)
-    config = Configuration.create_with_component_type(ComponentType.AUTOPILOT)
+    config = Configuration.create_manual(int(sysid), _AUTOPILOT_COMPONENT, True)
     mavsdk = Mavsdk(config)
     try:
         connection = mavsdk.add_any_connection(url)
@@ -475,10 +486,12 @@ def main(argv: Optional[Sequence[str]] = None) -> int:
     parser.add_argument('--fly-period-s', type=float, default=0.0,
                         help='complete the current item every this many seconds, 0: do not fly '
                              '[s] (default: %(default)s)')
+    parser.add_argument('--sysid', type=int, default=1,
+                        help='MAVLink system id of the vehicle (default: %(default)s)')
     args = parser.parse_args(argv)
     try:
         return run_vehicle(args.url, args.out, args.duration_s, args.missions, args.linger_s,
-                           args.fly_period_s)
+                           args.fly_period_s, args.sysid)
     except KeyboardInterrupt:
         return 130
 

@@ -89,6 +89,9 @@ class UploadConfig:
     compared; the others as ArduPilot stores them, :func:`.held_by_ardupilot`).
     ``signing_key``: '' (no signing) or 64 hex digits, the 32-byte MAVLink 2 signing key;
     then our messages are signed and only correctly signed ones are accepted.
+    ``target_system``: the vehicle's MAVLink system id (1-255), the one vehicle of the link
+    that is talked to (several may share one link, e.g. a fleet behind one router); 0: the
+    first autopilot heard.
 
     Raises
     ------
@@ -104,6 +107,7 @@ class UploadConfig:
     verify: bool = True
     profile: str = ''
     signing_key: str = ''
+    target_system: int = 0
 
     def __post_init__(self) -> None:
         setattr_ = object.__setattr__
@@ -113,6 +117,8 @@ class UploadConfig:
         setattr_(self, 'max_retries', integer(self.max_retries, 'UploadConfig.max_retries',
                                               lo=0, hi=100))
         setattr_(self, 'verify', boolean(self.verify, 'UploadConfig.verify'))
+        setattr_(self, 'target_system', integer(self.target_system, 'UploadConfig.target_system',
+                                                lo=0, hi=255))
         choice(self.profile, 'UploadConfig.profile', ('',) + PROFILES)
         key = self.signing_key
         if not isinstance(key, str) or (key and not re.fullmatch(r'[0-9a-fA-F]{64}', key)):
@@ -403,10 +409,15 @@ class _Link:
                 raise _Failure('cancelled', 'cancelled by the caller (waiting for the vehicle)')
             now = time.monotonic()
             if now >= until:
-                raise _Failure('no_vehicle', f'no heartbeat from {self.url} within {wait_s:g} s')
+                which = (f' of system {self.params.target_system}'
+                         if self.params.target_system else '')
+                raise _Failure('no_vehicle', f'no heartbeat{which} from {self.url} within '
+                               f'{wait_s:g} s')
             msg = self.conn.recv_match(type=['HEARTBEAT'], blocking=True,
                                        timeout=min(until, self.next_heartbeat) - now)
             if msg is None or msg.get_srcSystem() == GCS_SYSTEM_ID or msg.type == _MAV_TYPE_GCS:
+                continue
+            if self.params.target_system and msg.get_srcSystem() != self.params.target_system:
                 continue
             if (msg.autopilot != _MAV_AUTOPILOT_INVALID
                     or msg.get_srcComponent() == _MAV_COMP_ID_AUTOPILOT1):
