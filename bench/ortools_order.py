@@ -26,6 +26,16 @@ SCALE = 100.0
 WEIGHT_SCALE = 1000
 
 
+def guided_local_search(time_limit_s: float):
+    """Return the search parameters: cheapest arc first, guided local search until the limit."""
+    params = pywrapcp.DefaultRoutingSearchParameters()
+    params.first_solution_strategy = routing_enums_pb2.FirstSolutionStrategy.PATH_CHEAPEST_ARC
+    params.local_search_metaheuristic = (
+        routing_enums_pb2.LocalSearchMetaheuristic.GUIDED_LOCAL_SEARCH)
+    params.time_limit.FromMilliseconds(int(1000 * time_limit_s))
+    return params
+
+
 def main() -> int:
     """Read the instance, solve it, print the order."""
     data = json.load(sys.stdin)
@@ -48,12 +58,7 @@ def main() -> int:
     time_dim = routing.GetDimensionOrDie('time')
     for user in range(n):
         time_dim.SetCumulVarSoftUpperBound(manager.NodeToIndex(user + 1), 0, coef[user])
-    params = pywrapcp.DefaultRoutingSearchParameters()
-    params.first_solution_strategy = routing_enums_pb2.FirstSolutionStrategy.PATH_CHEAPEST_ARC
-    params.local_search_metaheuristic = (
-        routing_enums_pb2.LocalSearchMetaheuristic.GUIDED_LOCAL_SEARCH)
-    params.time_limit.FromMilliseconds(int(1000 * data['time_limit_s']))
-    solution = routing.SolveWithParameters(params)
+    solution = routing.SolveWithParameters(guided_local_search(data['time_limit_s']))
     if solution is None:
         print(json.dumps({'order': None, 'status': str(routing.status())}))
         return 0

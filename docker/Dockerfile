@@ -70,19 +70,26 @@ RUN python3 -m pip install --no-cache-dir --break-system-packages --ignore-insta
       llvmlite==0.50.0 \
       trimesh==5.2.4 \
       embreex==4.4.0.post1 \
+      ray==2.61.0 \
       apsw==3.54.1.0 \
+      attrs==26.1.0 \
       backports.zstd==1.8.1 \
       certifi==2026.10.19.post1 \
       charset-normalizer==3.5.3 \
+      click==8.5.1 \
       contourpy==1.3.3 \
       cycler==0.12.1 \
       fastcrc==0.5.0 \
+      filelock==4.7.0 \
       fonttools==4.69.1 \
       geopandas==1.2.1 \
       idna==3.22 \
+      jsonschema==4.26.0 \
+      jsonschema-specifications==2025.9.1 \
       kiwisolver==1.5.1 \
       lxml==6.2.1 \
       lz4==4.4.5 \
+      msgpack==1.2.4 \
       narwhals==2.31.0 \
       packaging==26.4 \
       pandas==3.1.2 \
@@ -94,13 +101,15 @@ RUN python3 -m pip install --no-cache-dir --break-system-packages --ignore-insta
       pyproj==3.7.2 \
       python-dateutil==4.0.0 \
       python-rapidjson==1.25 \
+      referencing==0.37.0 \
       requests==2.34.2 \
+      rpds-py==2026.9.1 \
       ruamel.yaml==0.19.1 \
       tqdm==4.70.1 \
       typing_extensions==4.16.0 \
       tzdata==2026.6 \
       urllib3==2.8.0 \
- && python3 -c 'import matplotlib, mavsdk, numpy, osmium, plotly, pyarrow, pymap3d, pymavlink, pyrosm, rosbags, scipy, shapely, yaml'
+ && python3 -c 'import matplotlib, mavsdk, numpy, osmium, plotly, pyarrow, pymap3d, pymavlink, pyrosm, ray, rosbags, scipy, shapely, yaml'
 
 # The workspace: both packages. Built after the pip step so that rosidl's CMake finds the numpy
 # that the nodes import at run time (the generated Python bindings include numpy's headers).

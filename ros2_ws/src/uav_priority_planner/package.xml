@@ -21,6 +21,7 @@
   <exec_depend>python3-pyarrow</exec_depend>
   <exec_depend>python3-yaml</exec_depend>
   <exec_depend>python3-pymavlink</exec_depend>
+  <exec_depend>python3-ray</exec_depend>
   <exec_depend>launch</exec_depend>
   <exec_depend>launch_ros</exec_depend>
 

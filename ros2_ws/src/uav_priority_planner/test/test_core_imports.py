@@ -22,10 +22,10 @@ CORE_DIR = PACKAGE_DIR / 'core'
 MIN_CORE_MODULES = 5
 
 #: Top-level modules the core must not import.
-FORBIDDEN_TOP_LEVEL = ('rclpy', 'pymavlink')
+FORBIDDEN_TOP_LEVEL = ('rclpy', 'pymavlink', 'ray')
 
-#: Parts of this package that talk to ROS or to the vehicle.
-FORBIDDEN_LAYERS = (PACKAGE + '.ros', PACKAGE + '.mavlink')
+#: Parts of this package that talk to ROS, to the vehicle or to Ray.
+FORBIDDEN_LAYERS = (PACKAGE + '.ros', PACKAGE + '.mavlink', PACKAGE + '.workers')
 
 
 def _why_forbidden(name):

@@ -79,7 +79,8 @@ def _cmd_plan(ns) -> int:
     users = read_users(ns.users, obstacle_map.origin)
     if config.uavs:
         return _plan_fleet(ns, config, obstacle_map, users, t0)
-    result = plan_mission(obstacle_map, users, config)
+    with _workers(config) as workers:
+        result = plan_mission(obstacle_map, users, config, workers=workers)
     if result.plan is None:
         return _no_plan(result)
     result.plan.write_json(ns.out)
@@ -99,6 +100,22 @@ def _cmd_plan(ns) -> int:
     return 0 if result.plan.feasible else 3
 
 
+def _workers(config):
+    """
+    Return the planner's workers as a context manager (``planner.workers``).
+
+    In-process (0): a null context giving None, and Ray is not imported; else a
+    :class:`workers.Workers`, closed (Ray shut down if it was started) on leaving.
+    """
+    import contextlib
+
+    from .core.config import parse_workers
+    if parse_workers(config.planner.workers)[0] == 'inline':
+        return contextlib.nullcontext(None)
+    from .workers import Workers
+    return Workers.of(config.planner.workers)
+
+
 def _no_plan(result) -> int:
     """Say why planning gave no plan; return the exit code (2: unsafe, else 1)."""
     print(f'uav-planner plan: {result.status}: {result.message}', file=sys.stderr)
@@ -108,7 +125,8 @@ def _no_plan(result) -> int:
 def _plan_fleet(ns, config, obstacle_map, users, t0: float) -> int:
     """Plan the fleet of ``config.uavs`` and write the fleet plan file."""
     from .core.fleet_plan import plan_fleet
-    result = plan_fleet(obstacle_map, users, config)
+    with _workers(config) as workers:
+        result = plan_fleet(obstacle_map, users, config, workers=workers)
     if result.plan is None:
         return _no_plan(result)
     result.plan.write_json(ns.out)

@@ -7,7 +7,8 @@ flags or ROS parameters) and validates everything, naming any bad key.
 
 import dataclasses
 from dataclasses import dataclass, field
-from typing import Optional
+import re
+from typing import Any, Optional
 
 import yaml
 
@@ -24,6 +25,58 @@ ORDER_SOLVERS = ('dp', 'milp_flow', 'milp_bigm')
 
 #: How the service altitude is chosen when uav.altitude_m is null.
 ALTITUDE_RULES = ('ceiling', 'above_roofs')
+
+
+#: What ``planner.workers`` accepts, for error messages.
+WORKER_SPEC_FORMS = "0 (in-process), 'local', 'local:N' (N >= 1), 'auto' or 'ray://host:port'"
+
+_LOCAL_WORKERS = re.compile(r'local(?::(\d+))?')
+_RAY_CLIENT = re.compile(r'ray://(\[[0-9A-Fa-f:.]+\]|[A-Za-z0-9_.-]+):(\d{1,5})')
+
+
+def parse_workers(spec: Any, key: str = 'planner.workers') -> tuple:
+    """
+    Validate a worker spec.
+
+    Parameters
+    ----------
+    spec
+        0 (or '0'), 'local', 'local:N', 'auto' or 'ray://host:port'.
+    key
+        Name of the setting, for the error message.
+
+    Returns
+    -------
+    tuple
+        (kind, cpus, address): kind is 'inline', 'local', 'auto' or 'client'; cpus the
+        CPU count asked for ('local:N'; None otherwise); address the Ray address (None for
+        'inline' and 'local').
+
+    Raises
+    ------
+    ConfigError
+        On anything else, naming the key and the bad value.
+
+    """
+    if isinstance(spec, str):
+        text = spec.strip()
+        if text == '0':
+            return 'inline', None, None
+        local = _LOCAL_WORKERS.fullmatch(text)
+        if local:
+            cpus = None if local.group(1) is None else int(local.group(1))
+            if cpus is not None and cpus < 1:
+                raise ConfigError(f'{key}: {spec!r} asks for {cpus} CPUs; expected '
+                                  f'{WORKER_SPEC_FORMS}')
+            return 'local', cpus, None
+        if text == 'auto':
+            return 'auto', None, 'auto'
+        client = _RAY_CLIENT.fullmatch(text)
+        if client and 1 <= int(client.group(2)) <= 65535:
+            return 'client', None, text
+    elif isinstance(spec, int) and not isinstance(spec, bool) and spec == 0:
+        return 'inline', None, None
+    raise ConfigError(f'{key}: {spec!r} is not a worker spec; expected {WORKER_SPEC_FORMS}')
 
 
 @dataclass(frozen=True)
@@ -271,10 +324,17 @@ class PlannerConfig:
         2.0, 'sampling step along the path when looking for en-route service [m]', 0.01, 100.0)
     exact_candidates: int = param(
         3, "service points per user among which method 'exact' finds the optimum [-]", 1, 64)
+    workers: str = param(
+        '0', "where the coarse parallel work runs (the users' service areas in batches): 0 "
+        "in-process, 'local' / 'local:N' a private Ray on this machine (loopback only), "
+        "'auto' the Ray cluster this machine has joined, 'ray://host:port' a Ray Client [-]")
     ga: GAConfig = field(default_factory=GAConfig)
 
     def __post_init__(self) -> None:
+        if isinstance(self.workers, int) and not isinstance(self.workers, bool):
+            object.__setattr__(self, 'workers', str(self.workers))   # YAML's 0
         check_fields(self)
+        parse_workers(self.workers, 'workers')
 
 
 @dataclass(frozen=True)

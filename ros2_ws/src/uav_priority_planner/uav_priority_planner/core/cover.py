@@ -24,6 +24,10 @@ GEOS overlays can, rarely, drop a polygon (e.g. libgeos/geos#965, "Polygon disap
 unaryUnion", seen here with GEOS 3.14.1 on three rectangles of one Helsinki building), and a
 lost part would leave a hole in the cover. :func:`union_polygons` is a union checked the same
 way, for the other modules.
+
+:func:`cover_polygons` covers many polygons (a map's footprints) with the same rectangles, bit
+for bit, as one :func:`cover_polygon` call each, but those whose cover is one rectangle (most
+footprints) all at once: at 50,000 buildings the per-call overhead was most of the cover's time.
 """
 
 from dataclasses import dataclass
@@ -141,6 +145,109 @@ def cover_polygon(polygon: shapely.Polygon, tolerance: float = 0.15,
         pieces.extend(_Piece(g, g.area, a, c) for g, a, c in zip(parts, rect_areas, children))
     rects = np.array([_rect_of(p.geom) for p in pieces], dtype=float).reshape(-1, 5)
     return Cover(rects, float(area), float(np.sum(rects[:, 2] * rects[:, 3])))
+
+
+def cover_polygons(polygons: Sequence[shapely.Geometry], tolerance: float = 0.15,
+                   max_rects: int = 8) -> List[np.ndarray]:
+    """
+    Return ``cover_polygon(p, tolerance, max_rects).rects`` for every polygon, batched.
+
+    The result is the same, bit for bit, as one :func:`cover_polygon` call per polygon; the
+    polygons whose cover is their one rectangle (the minimum rotated rectangle within the
+    tolerance, or ``max_rects`` 1: most footprints) are done together, with the same
+    floating-point operations in the same order, and the others one by one.
+
+    Parameters
+    ----------
+    polygons
+        Valid polygons of positive area (holes allowed) [m].
+    tolerance, max_rects
+        As :func:`cover_polygon`.
+
+    Returns
+    -------
+    list of (k, 5) float
+        Each polygon's rectangles, as ``Cover.rects``.
+
+    Raises
+    ------
+    ValueError
+        As :func:`cover_polygon`.
+
+    """
+    geoms = np.array(list(polygons), dtype=object).reshape(-1)
+    out: List[np.ndarray] = [None] * geoms.size
+    if geoms.size:
+        tolerance = real(tolerance, 'cover_polygon: tolerance', lo=0.0, inf_ok=True,
+                         error=ValueError)
+        max_rects = integer(int(max_rects), 'cover_polygon: max_rects', lo=1,
+                            error=ValueError)
+        for i, rect in zip(*_one_rect_covers(geoms, tolerance, max_rects)):
+            out[i] = rect[None]
+    for i in range(geoms.size):
+        if out[i] is None:
+            out[i] = cover_polygon(geoms[i], tolerance, max_rects).rects
+    return out
+
+
+def _one_rect_covers(geoms: np.ndarray, tolerance: float,
+                     max_rects: int) -> Tuple[np.ndarray, np.ndarray]:
+    """
+    Return (indices, (k, 5) rects) of the polygons whose cover is one rectangle.
+
+    Each rectangle is what :func:`cover_polygon` gives (``_rect_of``: the minimum rotated
+    rectangle's axes, the extents measured from the polygon's vertices), computed for all of
+    them at once by the same operations. Polygons that ``cover_polygon`` would refuse, whose
+    minimum rotated rectangle is degenerate, or that need splitting are left out.
+    """
+    polygon = ((shapely.get_type_id(geoms) == 3) & ~shapely.is_empty(geoms))
+    area = np.where(polygon, shapely.area(geoms), 0.0)
+    idx = np.flatnonzero(polygon & (area > 0.0))
+    if idx.size == 0:
+        return idx, np.zeros((0, 5))
+    rect = _mrr(geoms[idx])
+    # cover_polygon stops at once when the rectangle is within the tolerance (the sum of one
+    # piece's rectangle area is that area) or when one rectangle is all it may use.
+    one = (np.full(idx.size, True) if max_rects <= 1
+           else shapely.area(rect) <= (1.0 + tolerance) * area[idx])
+    # _axes's own case: a polygon rectangle of 4 corners (else its degenerate branch).
+    one &= (shapely.get_type_id(rect) == 3) & (shapely.get_num_coordinates(rect) == 5)
+    idx, rect = idx[one], rect[one]
+    if idx.size == 0:
+        return idx, np.zeros((0, 5))
+    ring = shapely.get_coordinates(rect).reshape(-1, 5, 2)
+    e1, e2 = ring[:, 1] - ring[:, 0], ring[:, 2] - ring[:, 1]
+    l1, l2 = np.hypot(e1[:, 0], e1[:, 1]), np.hypot(e2[:, 0], e2[:, 1])
+    first = (l1 >= l2)[:, None]
+    u = np.where(first, e1 / np.maximum(l1, 1e-300)[:, None],
+                 e2 / np.maximum(l2, 1e-300)[:, None])
+    # _rect_of: math's atan2, cos and sin, element by element (numpy's may round otherwise).
+    yaw = np.array([math.atan2(y, x) for x, y in u.tolist()])
+    c = np.array([math.cos(t) for t in yaw.tolist()])
+    s = np.array([math.sin(t) for t in yaw.tolist()])
+    pts, owner = shapely.get_coordinates(geoms[idx], return_index=True)
+    count = np.bincount(owner, minlength=idx.size)
+    start = np.concatenate([[0], np.cumsum(count)[:-1]])
+    # The mean of each polygon's vertices as pts.mean(axis=0) sums them: one after another
+    # along the slow axis (numpy sums pairwise only along the fast one), then divides.
+    origin = np.empty((idx.size, 2))
+    for k in np.unique(count):
+        group = np.flatnonzero(count == k)
+        rows = start[group][None, :] + np.arange(k)[:, None]
+        origin[group] = np.ascontiguousarray(pts[rows]).mean(axis=0)
+    rel = pts - origin[owner]
+    ce, se = c[owner], s[owner]
+    a = rel[:, 0] * ce + rel[:, 1] * se
+    b = -rel[:, 0] * se + rel[:, 1] * ce
+    a0, a1 = np.minimum.reduceat(a, start), np.maximum.reduceat(a, start)
+    b0, b1 = np.minimum.reduceat(b, start), np.maximum.reduceat(b, start)
+    length, width = a1 - a0, b1 - b0
+    am, bm = (a0 + a1) / 2.0, (b0 + b1) / 2.0
+    length = np.maximum(length, MIN_CUBOID_SIDE_M)
+    width = np.maximum(width, MIN_CUBOID_SIDE_M)
+    cx = origin[:, 0] + am * c - bm * s
+    cy = origin[:, 1] + am * s + bm * c
+    return idx, np.column_stack([cx, cy, length, width, yaw])
 
 
 def _mrr(geoms):

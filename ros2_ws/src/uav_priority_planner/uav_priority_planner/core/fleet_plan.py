@@ -196,7 +196,7 @@ class _Vehicle:
 
 
 def _vehicles(obstacle_map: ObstacleMap, users, config: Config, los: LosIndex,
-              progress: ProgressCallback, t0: float) -> list:
+              progress: ProgressCallback, t0: float, workers) -> list:
     """Return every vehicle with its service areas (computed once per set of altitudes)."""
     out = []
     cache = {}
@@ -213,17 +213,21 @@ def _vehicles(obstacle_map: ObstacleMap, users, config: Config, los: LosIndex,
         key = (altitudes, cfg.uav.clearance_m, cfg.service_area.point_margin_m(
             cfg.uav.autopilot))
         if key not in cache:
-            cache[key] = service_areas(obstacle_map, users, cfg, altitudes, los, progress, t0)
+            cache[key] = service_areas(obstacle_map, users, cfg, altitudes, los, progress, t0,
+                                       workers)
         out.append(_Vehicle(spec, cfg, vehicle, travel_of(cfg, obstacle_map, altitudes),
                             cache[key]))
     return out
 
 
 def plan_fleet(obstacle_map: ObstacleMap, users: Sequence[GroundUser], config: Config,
-               progress: ProgressCallback = None,
-               stop: StopRequest = None) -> FleetPlanResult:
+               progress: ProgressCallback = None, stop: StopRequest = None,
+               workers=None) -> FleetPlanResult:
     """
     Plan every vehicle of ``config.vehicles()`` together (see the module docstring).
+
+    ``workers``: where the service areas are computed (:func:`planning.service_areas`);
+    None: here.
 
     A user is planned for when every vehicle has a service area for it (vehicles flying
     other altitudes may not); the others are reported unserved with the reason.
@@ -250,7 +254,7 @@ def plan_fleet(obstacle_map: ObstacleMap, users: Sequence[GroundUser], config: C
     if not users:
         return FleetPlanResult('no_users', False, 'no users to serve', None)
     los = LosIndex(obstacle_map.prisms)
-    fleet = _vehicles(obstacle_map, users, config, los, progress, t0)
+    fleet = _vehicles(obstacle_map, users, config, los, progress, t0, workers)
     unserved = []
     servable = []
     for i, user in enumerate(users):

@@ -28,7 +28,7 @@ import shapely
 
 from .constants import CONVEX_SINE_TOL
 from .convex import convex_pieces, next_vertex, turn_sines
-from .cover import cover_polygon, union_polygons
+from .cover import cover_polygons, union_polygons
 from .errors import InvalidInputError
 from .frames import GeodeticOrigin
 from .validate import finite_array, real
@@ -182,10 +182,10 @@ class CuboidSet:
 
         """
         rects, base, top, ids = [np.zeros((0, 5))], [], [], []
-        for b in buildings:
-            cover = cover_polygon(b.footprint, tolerance, max_per_building)
-            rects.append(cover.rects)
-            k = len(cover.rects)
+        covers = cover_polygons([b.footprint for b in buildings], tolerance, max_per_building)
+        for b, cover in zip(buildings, covers):
+            rects.append(cover)
+            k = len(cover)
             base += [b.base_m] * k
             top += [b.top_m] * k
             ids += [b.building_id] * k

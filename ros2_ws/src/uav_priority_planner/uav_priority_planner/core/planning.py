@@ -153,27 +153,44 @@ def travel_of(config: Config, obstacle_map: ObstacleMap, service: tuple) -> Trav
                         uav.clearance_m)
 
 
+def area_of(user: GroundUser, config: Config, altitudes: tuple, no_go: list, los: LosIndex):
+    """
+    Return one user's service area (Algorithm 3) at the altitudes, a stack if several.
+
+    Each level's area leaves out ``no_go`` at that level (where the vehicle cannot be: the
+    footprints grown by ``uav.clearance_m``, :func:`core.transit.keep_out`) and keeps its
+    points ``service_area.margin_m`` inside the exact region.
+    """
+    margin = config.service_area.point_margin_m(config.uav.autopilot)
+    levels = [service_area_grid(user, config.link, h, config.service_area.grid_spacing_m, los,
+                                keep_out=zone, margin_m=margin)
+              for h, zone in zip(altitudes, no_go)]
+    return levels[0] if len(levels) == 1 else ServiceAreaStack(levels)
+
+
 def service_areas(obstacle_map: ObstacleMap, users: Sequence[GroundUser], config: Config,
                   altitudes: tuple, los: LosIndex, progress: ProgressCallback = None,
-                  t0: Optional[float] = None) -> list:
+                  t0: Optional[float] = None, workers=None) -> list:
     """
-    Return every user's service area (Algorithm 3) at the altitudes, a stack if several.
+    Return every user's service area (:func:`area_of`), in the users' order.
 
-    Each level's area leaves out where the vehicle cannot be (the footprints grown by
-    ``uav.clearance_m``, :func:`core.transit.keep_out`) and keeps its points
-    ``service_area.margin_m`` inside the exact region. ``progress`` gets a 'service_areas'
-    record per user, its ``elapsed_s`` counted from ``t0`` (default: now).
+    ``progress`` gets a 'service_areas' record per user (with ``workers``, one when all are
+    done), its ``elapsed_s`` counted from ``t0`` (default: now). ``workers``: None (this
+    process) or an object whose ``map(fn, items, *shared)`` returns ``[fn(item, *shared)
+    ...]`` in order, e.g. :class:`uav_priority_planner.workers.Workers` on Ray (the areas are
+    the same, bit for bit).
     """
     t0 = time.monotonic() if t0 is None else t0
-    uav = config.uav
-    no_go = [keep_out(obstacle_map.cuboids, h, uav.clearance_m) for h in altitudes]
-    margin = config.service_area.point_margin_m(uav.autopilot)
+    no_go = [keep_out(obstacle_map.cuboids, h, config.uav.clearance_m) for h in altitudes]
+    if workers is not None:
+        areas = list(workers.map(area_of, list(users), config, tuple(altitudes), no_go, los))
+        if progress is not None:
+            progress(Progress('service_areas', len(users), len(users), math.nan,
+                              time.monotonic() - t0, 0))
+        return areas
     areas = []
     for i, user in enumerate(users):
-        levels = [service_area_grid(user, config.link, h, config.service_area.grid_spacing_m,
-                                    los, keep_out=zone, margin_m=margin)
-                  for h, zone in zip(altitudes, no_go)]
-        areas.append(levels[0] if len(levels) == 1 else ServiceAreaStack(levels))
+        areas.append(area_of(user, config, altitudes, no_go, los))
         if progress is not None:
             progress(Progress('service_areas', i + 1, len(users), math.nan,
                               time.monotonic() - t0, 0))
@@ -240,7 +257,7 @@ def drop_until_fits(servable: list, user_of: Callable, attempt: Callable, config
 
 def plan_mission(obstacle_map: ObstacleMap, users: Sequence[GroundUser], config: Config,
                  progress: ProgressCallback = None, stop: StopRequest = None,
-                 warm_start: Optional[Plan] = None) -> PlanResult:
+                 warm_start: Optional[Plan] = None, workers=None) -> PlanResult:
     """
     Compute every user's service area (Alg. 3) and plan the tour (``planner.method``).
 
@@ -263,6 +280,8 @@ def plan_mission(obstacle_map: ObstacleMap, users: Sequence[GroundUser], config:
     warm_start
         A previous plan: method ``default`` starts from its service points for the users it
         served (same ids), where they still serve them at this altitude.
+    workers
+        Where the service areas are computed (:func:`service_areas`); None: here.
 
     Returns
     -------
@@ -293,7 +312,7 @@ def plan_mission(obstacle_map: ObstacleMap, users: Sequence[GroundUser], config:
     altitudes = service_altitudes(config, obstacle_map)
     travel = travel_of(config, obstacle_map, altitudes)
     los = LosIndex(obstacle_map.prisms)
-    areas = service_areas(obstacle_map, users, config, altitudes, los, progress, t0)
+    areas = service_areas(obstacle_map, users, config, altitudes, los, progress, t0, workers)
     servable = [a for a in areas if not a.empty]
     if not servable:
         return PlanResult('no_service_area', False, 'no user has a service area', None,

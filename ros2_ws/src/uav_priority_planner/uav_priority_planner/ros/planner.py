@@ -23,10 +23,11 @@ from .markers import map_markers, plan_markers
 from .node_main import run_node
 from .params import config_from_node, declare_config, validate_on_set
 from .qos import LATCHED
-from ..core.config import Config, load_config
+from ..core.config import Config, load_config, parse_workers
 from ..core.errors import InvalidInputError
 from ..core.optimize.anytime import Progress
 from ..core.planning import plan_mission
+from ..workers import Workers
 
 #: Config sections that are parameters of this node.
 SECTIONS = ('uav', 'station', 'link', 'service_area', 'planner')
@@ -76,6 +77,7 @@ class Planner(Node):
         self._markers_pub = self.create_publisher(MarkerArray, 'markers', LATCHED)
         self._busy = Busy()
         self._last = None  # (time.monotonic(), status, message) of the last plan
+        self._pool = None  # (spec, Workers) of planner.workers when it names Ray
         Diagnostics(self, self._health)
         # Automatic replanning: when the users or the map changed, at most once per
         # replan_period_s, warm-started from the last plan; a goal stops it and goes first.
@@ -96,6 +98,40 @@ class Planner(Node):
             self, PlanMission, 'plan_mission', self._execute, goal_callback=self._on_goal,
             cancel_callback=lambda _goal: CancelResponse.ACCEPT,
             callback_group=ReentrantCallbackGroup())
+
+    def _workers(self, cfg: Config):
+        """
+        Return where the service areas are computed (``planner.workers``).
+
+        None (in this process), or the Ray it names, started at the first plan that asks for
+        it and kept while the parameter stays the same.
+
+        Raises
+        ------
+        InvalidInputError
+            If Ray cannot be started or joined (the message says why).
+
+        """
+        spec = cfg.planner.workers
+        if parse_workers(spec)[0] == 'inline':
+            return None
+        if self._pool is None or self._pool[0] != spec:
+            self._close_workers()
+            try:
+                self._pool = (spec, Workers.of(spec))
+            except RuntimeError as err:
+                raise InvalidInputError(f'planner.workers {spec!r}: {err}') from err
+        return self._pool[1]
+
+    def _close_workers(self) -> None:
+        if self._pool is not None:
+            self._pool[1].close()
+            self._pool = None
+
+    def destroy_node(self) -> None:
+        """Shut down the workers' Ray (if this node started it), then the node."""
+        self._close_workers()
+        super().destroy_node()
 
     def _on_obstacles(self, msg: ObstacleMapMsg) -> None:
         try:
@@ -184,7 +220,7 @@ class Planner(Node):
         try:
             cfg = config_from_node(self, self._names, self._base)
             outcome = plan_mission(obstacle_map, users, cfg, None, self._auto_stop.is_set,
-                                   self._last_plan)
+                                   self._last_plan, self._workers(cfg))
         except InvalidInputError as err:
             self.get_logger().error(f'automatic replan: {err}')
             return
@@ -252,7 +288,8 @@ class Planner(Node):
 
         try:
             outcome = plan_mission(obstacle_map, users, cfg, progress,
-                                   lambda: goal_handle.is_cancel_requested)
+                                   lambda: goal_handle.is_cancel_requested,
+                                   workers=self._workers(cfg))
         except InvalidInputError as err:
             return fail(PlanMission.Result.ERROR_INVALID_INPUT, str(err))
         self._last = (time.monotonic(), outcome.status, outcome.message)

@@ -12,7 +12,8 @@ with a choice of service point per user and vehicle. The solver alternates
     that binds), which is the optimum for those points; else a greedy insertion by
     priority followed by the compiled descent of :mod:`fleet_kernels` (relocations and
     swaps between routes, the single-vehicle local search within each) and seeded kicks
-    (a few users moved to random routes) while ``FLEET_KICKS`` and time allow;
+    (a few users moved to random routes) while ``planner.iterations`` (at least
+    ``FLEET_KICKS``) and time allow;
 (b) points and order per route: the ``default`` optimizer (:func:`default.solve_default`)
     on each vehicle's users, warm-started from their current points (its continuous
     refinement, exact ordering and en-route service);
@@ -24,7 +25,7 @@ model. A fleet of one vehicle is the default optimizer's problem, and gives its 
 from dataclasses import dataclass, field, replace
 import itertools
 import time
-from typing import Optional
+from typing import Callable, Optional
 
 import numpy as np
 
@@ -33,7 +34,7 @@ from .anytime import AnytimeBest, Clock, Progress, ProgressCallback, StopRequest
 from .default import EXACT_MAX_N, solve_default, start_points
 from .exact import solve_exact
 from .problem import Problem
-from .tour import SolveResult
+from .tour import build_tour, SolveResult
 from ..config import PlannerConfig
 from ..constants import EXCESS_TOL_M
 from ..errors import InvalidInputError
@@ -41,14 +42,16 @@ from ..errors import InvalidInputError
 #: Most assignments (K^n) tried one by one with each route's exact order.
 EXHAUSTIVE_MAX = 4096
 
-#: Kicks of the iterated descent per assignment step (when the assignments are too many).
+#: Least number of kicks of the iterated descent per assignment step (when the assignments
+#: are too many); ``planner.iterations`` if more.
 FLEET_KICKS = 30
 
 #: Most rounds of (a) assignment and (b) per-route refinement.
 MAX_ROUNDS = 6
 
-#: Moves evaluated per call of the compiled descent.
-_DESCENT_EVALUATIONS = 20_000_000
+#: Moves between routes evaluated per call of the compiled descent (the deadline is checked
+#: between calls).
+_DESCENT_CHUNK = 2_000_000
 
 
 @dataclass(frozen=True, eq=False)
@@ -290,34 +293,85 @@ def _kick(routes: np.ndarray, counts: np.ndarray, rng: np.random.Generator) -> N
         counts[b] += 1
 
 
-def _descent(run: _Fleet, legs: np.ndarray, start: Optional[tuple], deadline: float) -> tuple:
-    """Return (routes, counts): greedy insertion (or ``start``), descent and seeded kicks."""
+def _descend(run: _Fleet, routes: np.ndarray, counts: np.ndarray, args: tuple,
+             deadline: float) -> tuple:
+    """Run the compiled descent on the routes (in place) in chunks until it converges."""
+    while True:
+        ex, lat, converged = fleet_kernels.fleet_descent(routes, counts, *args,
+                                                         _DESCENT_CHUNK)
+        if converged or run.clock.over(deadline):
+            return ex, lat
+
+
+def _descent(run: _Fleet, legs: np.ndarray, start: Optional[tuple], deadline: float,
+             offer: Callable) -> tuple:
+    """
+    Return (routes, counts): greedy insertion (or ``start``), descent and seeded kicks.
+
+    ``offer(routes, counts)`` gets the greedy routes at once (the first plan of a large
+    fleet) and the descent's.
+    """
     args = (legs, run.climb, run.weights, run.hover, run.budget)
     if start is None:
         priority = np.lexsort((np.arange(run.fleet.n), -run.weights)).astype(np.int64)
         routes, counts = fleet_kernels.greedy_routes(priority, *args)
+        offer(routes, counts)
     else:
         routes, counts = start[0].copy(), start[1].copy()
-    ex, lat, _ = fleet_kernels.fleet_descent(routes, counts, *args, _DESCENT_EVALUATIONS)
-    for _ in range(FLEET_KICKS):
+    ex, lat = _descend(run, routes, counts, args, deadline)
+    offer(routes, counts)
+    for _ in range(max(FLEET_KICKS, run.settings.iterations)):
         if run.clock.over(deadline) or run.fleet.n < 2:
             break
         cand_r, cand_c = routes.copy(), counts.copy()
         _kick(cand_r, cand_c, run.rng)
-        c_ex, c_lat, _ = fleet_kernels.fleet_descent(cand_r, cand_c, *args,
-                                                     _DESCENT_EVALUATIONS)
+        c_ex, c_lat = _descend(run, cand_r, cand_c, args, deadline)
         if kernels.better(c_lat, c_ex, lat, ex, 0.0):
             routes, counts, ex, lat = cand_r, cand_c, c_ex, c_lat
     return routes, counts
 
 
-def _assign(run: _Fleet, start: Optional[tuple], deadline: float) -> tuple:
+def _assign(run: _Fleet, start: Optional[tuple], deadline: float, offer: Callable) -> tuple:
     """Return (routes, counts) for the current points: exhaustive when few, else descent."""
     legs = run.legs()
     fleet = run.fleet
     if fleet.k ** fleet.n <= EXHAUSTIVE_MAX and fleet.n <= EXACT_MAX_N:
         return _exhaustive(run, legs)
-    return _descent(run, legs, start, deadline)
+    return _descent(run, legs, start, deadline, offer)
+
+
+def _flown(run: _Fleet, routes: np.ndarray, counts: np.ndarray) -> FleetSolution:
+    """Return the solution that flies the routes as they are, at the current points."""
+    fleet = run.fleet
+    out = []
+    for k in range(fleet.k):
+        users = tuple(int(u) for u in routes[k, :counts[k]])
+        if not users:
+            out.append(Route(k, (), None, None))
+            continue
+        sub = _sub_problem(run, k, users)
+        pts = np.array([run.points[k][u] for u in users], dtype=float).reshape(-1, 3)
+        tour = build_tour(sub, pts, np.arange(len(users)))
+        feasible = tour.mission_time_s <= sub.vehicle.t_max_s
+        out.append(Route(k, users, sub, SolveResult(
+            'completed', True, "the assignment step's order at its points", tour, feasible,
+            0, 0.0, 0.0, 'default')))
+    return _solution(fleet, out)
+
+
+def _sub_problem(run: _Fleet, k: int, users: tuple) -> Problem:
+    """Return vehicle k's problem of ``users``, warm-started from its current points."""
+    base = run.fleet.problems[k]
+    return Problem(tuple(base.areas[u] for u in users), base.vehicle, base.iw, base.los,
+                   tuple(tuple(run.points[k][u]) for u in users), base.travel)
+
+
+def _solution(fleet: FleetProblem, routes: list) -> FleetSolution:
+    """Return the FleetSolution of the routes: the sums of their objectives and excesses."""
+    objective = sum(r.result.tour.objective for r in routes if r.result is not None)
+    excess = sum(max(r.mission_time_s - fleet.problems[r.vehicle].vehicle.t_max_s, 0.0)
+                 for r in routes)
+    return FleetSolution(tuple(routes), float(objective), float(excess))
 
 
 def _refine(run: _Fleet, routes: np.ndarray, counts: np.ndarray, deadline: float,
@@ -331,18 +385,13 @@ def _refine(run: _Fleet, routes: np.ndarray, counts: np.ndarray, deadline: float
         if not users:
             out.append(Route(k, (), None, None))
             continue
-        base = fleet.problems[k]
-        sub = Problem(tuple(base.areas[u] for u in users), base.vehicle, base.iw, base.los,
-                      tuple(tuple(run.points[k][u]) for u in users), base.travel)
+        sub = _sub_problem(run, k, users)
         left = max(deadline - time.monotonic(), 0.0)
         share = left / max(len([b for b in busy if b >= k]), 1)
         settings = replace(run.settings, time_limit_s=max(share, 1e-3),
                            seed=run.settings.seed + k)
         out.append(Route(k, users, sub, solve_default(sub, settings, None, stop)))
-    objective = sum(r.result.tour.objective for r in out if r.result is not None)
-    excess = sum(max(r.mission_time_s - fleet.problems[r.vehicle].vehicle.t_max_s, 0.0)
-                 for r in out)
-    return FleetSolution(tuple(out), float(objective), float(excess))
+    return _solution(fleet, out)
 
 
 def _points_of(run: _Fleet, solution: FleetSolution) -> None:
@@ -424,22 +473,36 @@ def solve_fleet(fleet: FleetProblem, settings: PlannerConfig,
     status = 'completed'
     routes = counts = None
     rounds = 0
+
+    def report() -> None:
+        if progress is not None:
+            progress(Progress('optimizing', rounds, MAX_ROUNDS, best.best_objective_s(),
+                              clock.elapsed_s(), len(best.item.service())))
+
+    def offer(found_routes: np.ndarray, found_counts: np.ndarray) -> None:
+        # Only the first round's: later assignments start from the best's own routes.
+        if routes is None:
+            solution = _flown(run, found_routes, found_counts)
+            if best.offer(solution.objective, solution.excess_s, solution):
+                report()
+
     for rounds in range(1, MAX_ROUNDS + 1):
         first = routes is None
         now = time.monotonic()
         # The first assignment gets a quarter of the time; later ones a share of what is left.
         deadline = now + (0.25 if first else 0.1) * max(end - now, 0.0)
-        new_routes, new_counts = _assign(run, None if first else (routes, counts), deadline)
+        new_routes, new_counts = _assign(run, None if first else (routes, counts), deadline,
+                                         offer)
         if not first and _same_sets(new_routes, new_counts, routes, counts):
             break
+        if first:
+            offer(new_routes, new_counts)
         routes, counts = new_routes, new_counts
         solution = _refine(run, routes, counts, end, stop)
         best.offer(solution.objective, solution.excess_s, solution)
         _points_of(run, best.item)
         routes, counts = _routes_of(best.item, fleet.n)
-        if progress is not None:
-            progress(Progress('optimizing', rounds, MAX_ROUNDS, best.best_objective_s(),
-                              clock.elapsed_s(), len(best.item.service())))
+        report()
         if clock.over(end):
             status = 'cancelled' if clock.stopped() else 'time_limit'
             break
