@@ -44,6 +44,7 @@ sys.path.insert(0, str(REPO / 'ros2_ws' / 'src' / 'uav_priority_planner'))
 
 from bench_city import open_ground_users  # noqa: E402
 import numpy as np  # noqa: E402
+import shapely  # noqa: E402
 from uav_priority_planner.core.city import synthetic_city  # noqa: E402
 from uav_priority_planner.core.config import load_config  # noqa: E402
 from uav_priority_planner.core.fleet_plan import plan_fleet  # noqa: E402
@@ -166,14 +167,24 @@ def city(args) -> None:
     print(f'map: {len(m.cuboids):,} cuboids, {len(prisms):,} prisms in {map_s:.1f} s')
     users = open_ground_users(m, args.city_users, args.seed, 50.0)
     x0, y0, x1, y1 = m.bounds_xy_m()
+    tree = shapely.STRtree(m.cuboids.footprints())
     uavs = []
     for k in range(5):
         angle = 2.0 * math.pi * k / 5
         x = 0.3 * (x1 - x0) * math.cos(angle)
         y = 0.3 * (y1 - y0) * math.sin(angle)
-        # On open ground: the nearest user's position is outside every footprint.
-        near = min(users, key=lambda u: (u.x_m - x) ** 2 + (u.y_m - y) ** 2)
-        station = {'x_m': near.x_m, 'y_m': near.y_m, 'z_m': 0.0}
+        station = {'x_m': x, 'y_m': y, 'z_m': 0.0}
+        # On open ground, twice the clearance from every building: the nearest such point
+        # of a 2 m grid around the target (the climb must keep the clearance).
+        for r in range(0, 400, 2):
+            ring = [(x + dx, y + dy) for dx in range(-r, r + 1, 2) for dy in (-r, r)]
+            ring += [(x + dx, y + dy) for dx in (-r, r) for dy in range(-r + 2, r - 1, 2)]
+            free = [p for p in ring
+                    if not len(tree.query(shapely.Point(p), predicate='dwithin',
+                                          distance=10.0))]
+            if free:
+                station = {'x_m': float(free[0][0]), 'y_m': float(free[0][1]), 'z_m': 0.0}
+                break
         uavs.append({'name': f'uav{k + 1}', 'station': station})
     config = load_config(None, {'uav.t_max_s': args.city_t_max_s, 'uav.speed_mps': 10.0,
                                 'planner.time_limit_s': args.city_time_limit_s,

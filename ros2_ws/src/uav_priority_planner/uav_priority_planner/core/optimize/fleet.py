@@ -28,6 +28,7 @@ import time
 from typing import Callable, Optional
 
 import numpy as np
+from scipy.spatial import cKDTree
 
 from . import fleet_kernels, kernels
 from .anytime import AnytimeBest, Clock, Progress, ProgressCallback, StopRequest
@@ -216,12 +217,15 @@ class _Fleet:
     climb: np.ndarray
     budget: np.ndarray
     points: list                    # per vehicle: (n, 3) its current point of each user
+    legs_s: float = 0.0             # how long the last legs() took [s]
 
     def legs(self) -> np.ndarray:
         """Return every vehicle's travel times (K, n + 1, n + 1) [s], index 0 its depot."""
+        t0 = time.monotonic()
         out = np.empty((self.fleet.k, self.fleet.n + 1, self.fleet.n + 1))
         for k, p in enumerate(self.fleet.problems):
             out[k] = p.travel.times_s(p.vehicle.above_m, self.points[k])
+        self.legs_s = time.monotonic() - t0
         return out
 
 
@@ -399,8 +403,9 @@ def _points_of(run: _Fleet, solution: FleetSolution) -> None:
     Set every vehicle's point of every user from a solution.
 
     A user's point on the vehicle that serves it is where the solution serves it; on every
-    other vehicle, the node of its area (that vehicle's) nearest to that vehicle's route
-    (the point above its station and its users' points), where it would join the route.
+    other vehicle, where it would join that vehicle's route: the node of its area (that
+    vehicle's) nearest to the route's point nearest to the user (the point above the station
+    or a served user's point).
     """
     for route in solution.routes:
         k = route.vehicle
@@ -411,12 +416,15 @@ def _points_of(run: _Fleet, solution: FleetSolution) -> None:
                 run.points[k][route.users[q]] = xyz
                 mine.add(route.users[q])
                 anchors.append(np.asarray(xyz, dtype=float))
-        anchors = np.vstack(anchors)
-        for u, area in enumerate(run.fleet.problems[k].areas):
-            if u in mine:
-                continue
-            nodes = np.asarray(area.points_xyz_m, dtype=float).reshape(-1, 3)
-            gap = np.linalg.norm(nodes[:, None, :] - anchors[None, :, :], axis=2).min(axis=1)
+        tree = cKDTree(np.vstack(anchors)[:, :2])
+        areas = run.fleet.problems[k].areas
+        others = [u for u in range(len(areas)) if u not in mine]
+        if not others:
+            continue
+        _, near = tree.query([[areas[u].user.x_m, areas[u].user.y_m] for u in others])
+        for u, anchor in zip(others, tree.data[near]):
+            nodes = np.asarray(areas[u].points_xyz_m, dtype=float).reshape(-1, 3)
+            gap = np.hypot(nodes[:, 0] - anchor[0], nodes[:, 1] - anchor[1])
             run.points[k][u] = nodes[int(np.argmin(gap))]
 
 
@@ -489,6 +497,11 @@ def solve_fleet(fleet: FleetProblem, settings: PlannerConfig,
     for rounds in range(1, MAX_ROUNDS + 1):
         first = routes is None
         now = time.monotonic()
+        if not first and end - now < run.legs_s:
+            # Not even the legs of another assignment fit in the time left.
+            rounds -= 1
+            status = 'time_limit'
+            break
         # The first assignment gets a quarter of the time; later ones a share of what is left.
         deadline = now + (0.25 if first else 0.1) * max(end - now, 0.0)
         new_routes, new_counts = _assign(run, None if first else (routes, counts), deadline,
