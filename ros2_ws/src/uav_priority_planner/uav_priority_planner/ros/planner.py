@@ -65,6 +65,11 @@ class Planner(Node):
         if config is None:
             config = load_config(self.get_parameter('config_file').value or None)
         self._base = config
+        if config.uavs:
+            self.get_logger().warning(
+                f'the config has a fleet of {len(config.uavs)} vehicles (uavs); this node plans '
+                'one vehicle, the top-level uav and station: plan the fleet with '
+                '`uav-planner plan --config FILE`')
         self._names = declare_config(self, config, SECTIONS)
         config_from_node(self, self._names, config)  # fail early on bad overrides
         validate_on_set(self, self._names, lambda: self._base)
