@@ -8,7 +8,9 @@ MAVSDK vehicle that receives missions) and ``demo`` (the whole ROS pipeline on t
 Helsinki map); ``export`` writes a plan's mission as a QGroundControl ``.plan`` or
 ``QGC WPL 110`` file; ``upload`` sends it to a vehicle over MAVLink and verifies it;
 ``figure`` draws the paper's figures as PNG (``--map synthetic``: the synthetic downtown);
-``view`` writes an interactive 3D view of a plan (HTML).
+``view`` writes an interactive 3D view of a plan (HTML). With a fleet in the config (``uavs``)
+``plan`` writes a fleet plan, ``upload`` sends each vehicle its route, and ``export``,
+``view`` and ``fly`` take one vehicle's (``--vehicle``).
 Every command that reads or writes local metres takes ``--origin LAT,LON[,ALT]`` (or the
 config's ``origin``); without it the origin is the centre of the map, and it is printed and
 recorded in every output.
@@ -484,7 +486,8 @@ def _parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog='uav-planner', description=__doc__,
                                      formatter_class=argparse.RawDescriptionHelpFormatter)
     sub = parser.add_subparsers(dest='command', required=True)
-    p = sub.add_parser('plan', help='plan a mission from a map and a users file (no ROS)')
+    p = sub.add_parser('plan', help='plan a mission from a map and a users file (no ROS); a '
+                       'fleet plan when the config has uavs')
     _add_map_args(p)
     p.add_argument('--users', required=True, help='users file (.csv or .json)')
     p.add_argument('--iw', type=float, help='priority exponent I_w (planner.iw)')
