@@ -57,6 +57,7 @@ planner:
   en_route: true  # method 'default': after the search, serve users on the way where that lowers the objective (false: every user at a stop)
   en_route_spacing_m: 2.0  # sampling step along the path when looking for en-route service [m]
   exact_candidates: 3  # service points per user among which method 'exact' finds the optimum [-]
+  fleet_runs: 1  # a fleet (uavs): independent runs of the fleet optimizer with seeds seed, seed + 1, ...; the best is kept; with planner.workers on Ray they run in parallel, in-process one after another, each with the whole time limit [-]
   workers: '0'  # where the coarse parallel work runs (the users' service areas in batches): 0 in-process, 'local' / 'local:N' a private Ray on this machine (loopback only), 'auto' the Ray cluster this machine has joined, 'ray://host:port' a Ray Client [-]
   ga:
     population: 100  # population size P [-]

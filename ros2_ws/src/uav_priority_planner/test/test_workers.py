@@ -261,11 +261,15 @@ def test_a_plan_with_ray_workers_is_the_in_process_plan(ray_workers, helsinki, f
     overrides = {'planner.seed': 11, 'planner.iterations': 2, 'planner.time_limit_s': 600.0}
     config = load_config(None, overrides)
     if fleet:
+        # Two runs of the fleet optimizer (planner.fleet_runs): Ray tasks of their own.
+        config = load_config(None, {**overrides, 'planner.fleet_runs': 2})
         config = dataclasses.replace(config, uavs=(
             {'name': 'a'}, {'name': 'b', 'station': {'x_m': -150.0, 'y_m': 100.0}}))
         here = plan_fleet(obstacle_map, users, config)
         there = plan_fleet(obstacle_map, users, config, workers=ray_workers)
         assert here.plan is not None and here.status == there.status == 'completed'
+        assert here.plan.stats['runs'] == 2
+        assert here.plan.stats['best_seed'] == there.plan.stats['best_seed']
         a, b = here.plan.to_json_dict(), there.plan.to_json_dict()
         for d in (a, b):
             d['stats'] = {}

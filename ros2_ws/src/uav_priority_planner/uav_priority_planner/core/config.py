@@ -324,6 +324,10 @@ class PlannerConfig:
         2.0, 'sampling step along the path when looking for en-route service [m]', 0.01, 100.0)
     exact_candidates: int = param(
         3, "service points per user among which method 'exact' finds the optimum [-]", 1, 64)
+    fleet_runs: int = param(
+        1, 'a fleet (uavs): independent runs of the fleet optimizer with seeds seed, seed + 1, '
+        '...; the best is kept; with planner.workers on Ray they run in parallel, in-process '
+        'one after another, each with the whole time limit [-]', 1, 1000)
     workers: str = param(
         '0', "where the coarse parallel work runs (the users' service areas in batches): 0 "
         "in-process, 'local' / 'local:N' a private Ray on this machine (loopback only), "

@@ -30,7 +30,7 @@ from .errors import InvalidInputError
 from .geometry.los import LosIndex
 from .obstacles import ObstacleMap
 from .optimize.anytime import ProgressCallback, StopRequest
-from .optimize.fleet import FleetProblem, solve_fleet
+from .optimize.fleet import FleetProblem, solve_fleet_runs
 from .optimize.problem import Problem
 from .plan import Plan, PlannedUser, user_from_json, user_to_json
 from .planning import (build_plan, drop_until_fits, relay, service_altitudes, service_areas,
@@ -226,7 +226,8 @@ def plan_fleet(obstacle_map: ObstacleMap, users: Sequence[GroundUser], config: C
     """
     Plan every vehicle of ``config.vehicles()`` together (see the module docstring).
 
-    ``workers``: where the service areas are computed (:func:`planning.service_areas`);
+    ``workers``: where the service areas are computed (:func:`planning.service_areas`) and
+    the ``planner.fleet_runs`` runs of the optimizer run (:func:`optimize.fleet.solve_fleet_runs`);
     None: here.
 
     A user is planned for when every vehicle has a service area for it (vehicles flying
@@ -273,7 +274,8 @@ def plan_fleet(obstacle_map: ObstacleMap, users: Sequence[GroundUser], config: C
         problem = FleetProblem(tuple(
             Problem([v.areas[i] for i in kept], v.vehicle, config.planner.iw, los,
                     travel=v.travel) for v in fleet))
-        return solve_fleet(problem, settings, relay(progress, t0), stop), problem
+        return solve_fleet_runs(problem, settings, config.planner.fleet_runs, workers,
+                                relay(progress, t0), stop), problem
 
     (result, _), dropped, fits = drop_until_fits(
         servable, lambda i: users[i], attempt, config, t0 + config.planner.time_limit_s)

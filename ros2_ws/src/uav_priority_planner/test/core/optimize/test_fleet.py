@@ -11,7 +11,7 @@ import pytest
 from uav_priority_planner.core.errors import InvalidInputError
 from uav_priority_planner.core.optimize import fleet as fleet_module
 from uav_priority_planner.core.optimize.default import solve_default
-from uav_priority_planner.core.optimize.fleet import FleetProblem, solve_fleet
+from uav_priority_planner.core.optimize.fleet import FleetProblem, solve_fleet, solve_fleet_runs
 from uav_priority_planner.core.optimize.problem import Problem, Vehicle
 
 
@@ -137,3 +137,17 @@ def test_problems_of_other_users_are_refused():
         FleetProblem((pb, Problem(pb.areas, pb.vehicle, 1.0, pb.los)))
     with pytest.raises(InvalidInputError, match='at least one vehicle'):
         FleetProblem(())
+
+
+def test_several_runs_keep_the_best_seed():
+    fleet, settings = _fleet(9, 8, [(0.0, 0.0, 0.0), (250.0, -150.0, 0.0)], one_node=False)
+    settings = dataclasses.replace(settings, seed=20)
+    alone = [solve_fleet(fleet, dataclasses.replace(settings, seed=20 + i)) for i in range(3)]
+    best = solve_fleet_runs(fleet, settings, 3)
+    objectives = [r.solution.objective for r in alone]
+    assert best.solution.objective == min(objectives)
+    assert best.details['best_seed'] == 20 + objectives.index(min(objectives))
+    assert best.message.startswith('best of 3 runs')
+    _check_routes(best, fleet)
+    # One run is solve_fleet itself.
+    assert solve_fleet_runs(fleet, settings, 1).solution.objective == objectives[0]

@@ -536,6 +536,63 @@ def solve_fleet(fleet: FleetProblem, settings: PlannerConfig,
                        {'assignment': 'exhaustive' if exhaustive else 'descent'})
 
 
+def solve_fleet_runs(fleet: FleetProblem, settings: PlannerConfig, runs: int = 1, workers=None,
+                     progress: ProgressCallback = None,
+                     stop: StopRequest = None) -> FleetResult:
+    """
+    Run :func:`solve_fleet` ``runs`` times, seeds ``settings.seed`` + 0, 1, ...; keep the best.
+
+    The best: a solution first, then within every T_max, then the lower objective, then the
+    lower seed. With ``workers`` (an object whose ``map(fn, items, *shared, batch_size=1)``
+    runs ``fn`` on each item, e.g. :class:`uav_priority_planner.workers.Workers` on Ray) the
+    runs are its tasks, in parallel; else they run here one after another (``progress`` and
+    ``stop`` reach only these). Each run has the whole time limit; the result is the same
+    either way as long as no run stops at it.
+    """
+    seeds = [settings.seed + i for i in range(max(int(runs), 1))]
+    if workers is None or len(seeds) == 1:
+        outcomes = [_seeded_run(seed, fleet, settings, progress, stop) for seed in seeds]
+    else:
+        outcomes = workers.map(_seeded_run, seeds, fleet, settings, batch_size=1)
+    results = [_expanded(fleet, outcome) for outcome in outcomes]
+
+    def rank(i: int) -> tuple:
+        r = results[i]
+        return (not r.success, not r.feasible,
+                r.solution.objective if r.success else float('inf'), i)
+
+    best = results[min(range(len(results)), key=rank)]
+    if len(seeds) == 1:
+        return best
+    chosen = seeds[results.index(best)]
+    return replace(best, message=f'best of {len(seeds)} runs (seed {chosen}): {best.message}',
+                   details={**best.details, 'runs': len(seeds), 'best_seed': chosen})
+
+
+def _seeded_run(seed: int, fleet: FleetProblem, settings: PlannerConfig,
+                progress: ProgressCallback = None, stop: StopRequest = None) -> FleetResult:
+    """Return :func:`solve_fleet` with ``seed``, each route's problem left out (to send)."""
+    result = solve_fleet(fleet, replace(settings, seed=seed), progress, stop)
+    if result.solution is None:
+        return result
+    routes = tuple(replace(r, problem=None) for r in result.solution.routes)
+    return replace(result, solution=replace(result.solution, routes=routes))
+
+
+def _expanded(fleet: FleetProblem, result: FleetResult) -> FleetResult:
+    """Return a result of :func:`_seeded_run` with each flying route's problem again."""
+    if result.solution is None:
+        return result
+    routes = []
+    for r in result.solution.routes:
+        if r.result is not None:
+            base = fleet.problems[r.vehicle]
+            r = replace(r, problem=Problem(tuple(base.areas[u] for u in r.users), base.vehicle,
+                                           base.iw, base.los, travel=base.travel))
+        routes.append(r)
+    return replace(result, solution=replace(result.solution, routes=tuple(routes)))
+
+
 def _same_sets(routes_a, counts_a, routes_b, counts_b) -> bool:
     """Return True if every vehicle serves the same users in both (in any order)."""
     return all(set(routes_a[k, :counts_a[k]].tolist()) == set(routes_b[k, :counts_b[k]].tolist())
