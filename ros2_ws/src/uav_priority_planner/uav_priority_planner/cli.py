@@ -111,11 +111,9 @@ def _workers(config):
     """
     import contextlib
 
-    from .core.config import parse_workers
-    if parse_workers(config.planner.workers)[0] == 'inline':
-        return contextlib.nullcontext(None)
-    from .workers import Workers
-    return Workers.of(config.planner.workers)
+    from .workers import ray_workers
+    workers = ray_workers(config.planner.workers)
+    return contextlib.nullcontext(None) if workers is None else workers
 
 
 def _no_plan(result) -> int:

@@ -36,6 +36,18 @@ from .core.config import parse_workers
 TASK_SECONDS = 0.1
 
 
+def ray_workers(spec: Any) -> Optional['Workers']:
+    """
+    Return the Ray workers ``planner.workers`` names, or None for in-process (0).
+
+    None lets the callers keep their in-process path (per-item progress); Ray is then not
+    imported.
+    """
+    if parse_workers(spec)[0] == 'inline':
+        return None
+    return Workers.of(spec)
+
+
 def split(items: Sequence, size: Optional[int] = None, count: Optional[int] = None) -> List[list]:
     """
     Split items into contiguous batches, in order.

@@ -20,7 +20,6 @@ plan file's user object, for the users no vehicle serves (with the reason).
 """
 
 from dataclasses import dataclass, field
-import json
 import math
 import time
 from typing import Optional, Sequence
@@ -32,10 +31,10 @@ from .obstacles import ObstacleMap
 from .optimize.anytime import ProgressCallback, StopRequest
 from .optimize.fleet import FleetProblem, solve_fleet_runs
 from .optimize.problem import Problem
-from .plan import Plan, PlannedUser, user_from_json, user_to_json
-from .planning import (build_plan, drop_until_fits, relay, service_altitudes, service_areas,
-                       travel_of, vehicle_of, with_stats)
-from .safety import check_path, check_plan, SafetyLimits
+from .plan import Plan, PlannedUser, user_from_json, user_to_json, write_json_file
+from .planning import (build_plan, climbing_vehicle, drop_until_fits, relay, service_altitudes,
+                       service_areas, travel_of, with_stats)
+from .safety import check_plan, SafetyLimits
 from .users import GroundUser
 
 #: Version of the fleet plan file.
@@ -143,9 +142,7 @@ class FleetPlan:
 
     def write_json(self, path) -> None:
         """Write the fleet plan JSON file (NaN-free; unset values are null)."""
-        with open(path, 'w', encoding='utf-8') as out:
-            json.dump(self.to_json_dict(), out, indent=2, allow_nan=False)
-            out.write('\n')
+        write_json_file(path, self.to_json_dict())
 
     def summary(self) -> str:
         """Return a few lines: per vehicle its users in order and its mission time."""
@@ -202,13 +199,10 @@ def _vehicles(obstacle_map: ObstacleMap, users, config: Config, los: LosIndex,
     cache = {}
     for spec in config.vehicles():
         cfg = config.for_vehicle(spec)
-        vehicle = vehicle_of(cfg, obstacle_map)
-        climb = check_path([vehicle.station_m, vehicle.above_m], obstacle_map.cuboids,
-                           SafetyLimits.of(cfg.uav))
-        if not climb.safe:
-            raise InvalidInputError(f'vehicle {spec.name}: the climb from its station to '
-                                    f'{vehicle.altitude_m:g} m is unsafe: '
-                                    f'{climb.violations[0].message}; move the station')
+        try:
+            vehicle = climbing_vehicle(cfg, obstacle_map)
+        except InvalidInputError as err:
+            raise InvalidInputError(f'vehicle {spec.name}: {err}') from err
         altitudes = service_altitudes(cfg, obstacle_map)
         key = (altitudes, cfg.uav.clearance_m, cfg.service_area.point_margin_m(
             cfg.uav.autopilot))

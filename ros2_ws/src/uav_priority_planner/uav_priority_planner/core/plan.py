@@ -185,9 +185,7 @@ class Plan:
 
     def write_json(self, path) -> None:
         """Write the plan JSON file (NaN-free; unset values are null)."""
-        with open(path, 'w', encoding='utf-8') as out:
-            json.dump(self.to_json_dict(), out, indent=2, allow_nan=False)
-            out.write('\n')
+        write_json_file(path, self.to_json_dict())
 
     @classmethod
     def read_json(cls, path) -> 'Plan':
@@ -202,6 +200,13 @@ def _waypoint_from_json(index: int, w: dict) -> Waypoint:
         return Waypoint(*xyz_t, tuple(w['serves']), w.get('dwell_s', 0.0))
     except InvalidInputError as err:
         raise InvalidInputError(f'plan: waypoint {index}: {err}') from err
+
+
+def write_json_file(path, data: dict) -> None:
+    """Write a plan file's JSON object: indented, NaN-free (unset values are null)."""
+    with open(path, 'w', encoding='utf-8') as out:
+        json.dump(data, out, indent=2, allow_nan=False)
+        out.write('\n')
 
 
 def user_to_json(u: PlannedUser) -> dict:

@@ -137,6 +137,26 @@ def vehicle_of(config: Config, obstacle_map: ObstacleMap) -> Vehicle:
                    uav.vertical_mps)
 
 
+def climbing_vehicle(config: Config, obstacle_map: ObstacleMap) -> Vehicle:
+    """
+    Return :func:`vehicle_of` once its climb from the station keeps the clearance.
+
+    Raises
+    ------
+    InvalidInputError
+        If the station is not below the flight altitude, or its climb passes within the
+        clearance of a building (the message names it).
+
+    """
+    vehicle = vehicle_of(config, obstacle_map)
+    climb = check_path([vehicle.station_m, vehicle.above_m], obstacle_map.cuboids,
+                       SafetyLimits.of(config.uav))
+    if not climb.safe:
+        raise InvalidInputError(f'the climb from the station to {vehicle.altitude_m:g} m is '
+                                f'unsafe: {climb.violations[0].message}; move the station')
+    return vehicle
+
+
 def travel_of(config: Config, obstacle_map: ObstacleMap, service: tuple) -> TravelModel:
     """
     Return the travel model: straight legs, or transit among the buildings over the levels.
@@ -302,13 +322,8 @@ def plan_mission(obstacle_map: ObstacleMap, users: Sequence[GroundUser], config:
     t0 = time.monotonic()
     if not users:
         return PlanResult('no_users', False, 'no users to serve', None)
-    vehicle = vehicle_of(config, obstacle_map)
+    vehicle = climbing_vehicle(config, obstacle_map)
     uav = config.uav
-    climb = check_path([vehicle.station_m, vehicle.above_m], obstacle_map.cuboids,
-                       SafetyLimits.of(uav))
-    if not climb.safe:
-        raise InvalidInputError(f'the climb from the station to {vehicle.altitude_m:g} m is '
-                                f'unsafe: {climb.violations[0].message}; move the station')
     altitudes = service_altitudes(config, obstacle_map)
     travel = travel_of(config, obstacle_map, altitudes)
     los = LosIndex(obstacle_map.prisms)

@@ -23,11 +23,11 @@ from .markers import map_markers, plan_markers
 from .node_main import run_node
 from .params import config_from_node, declare_config, validate_on_set
 from .qos import LATCHED
-from ..core.config import Config, load_config, parse_workers
+from ..core.config import Config, load_config
 from ..core.errors import InvalidInputError
 from ..core.optimize.anytime import Progress
 from ..core.planning import plan_mission
-from ..workers import Workers
+from ..workers import ray_workers
 
 #: Config sections that are parameters of this node.
 SECTIONS = ('uav', 'station', 'link', 'service_area', 'planner')
@@ -82,7 +82,7 @@ class Planner(Node):
         self._markers_pub = self.create_publisher(MarkerArray, 'markers', LATCHED)
         self._busy = Busy()
         self._last = None  # (time.monotonic(), status, message) of the last plan
-        self._pool = None  # (spec, Workers) of planner.workers when it names Ray
+        self._pool = None  # (spec, its Workers or None in-process) of planner.workers
         Diagnostics(self, self._health)
         # Automatic replanning: when the users or the map changed, at most once per
         # replan_period_s, warm-started from the last plan; a goal stops it and goes first.
@@ -118,20 +118,18 @@ class Planner(Node):
 
         """
         spec = cfg.planner.workers
-        if parse_workers(spec)[0] == 'inline':
-            return None
         if self._pool is None or self._pool[0] != spec:
             self._close_workers()
             try:
-                self._pool = (spec, Workers.of(spec))
+                self._pool = (spec, ray_workers(spec))
             except RuntimeError as err:
                 raise InvalidInputError(f'planner.workers {spec!r}: {err}') from err
         return self._pool[1]
 
     def _close_workers(self) -> None:
-        if self._pool is not None:
+        if self._pool is not None and self._pool[1] is not None:
             self._pool[1].close()
-            self._pool = None
+        self._pool = None
 
     def destroy_node(self) -> None:
         """Shut down the workers' Ray (if this node started it), then the node."""

@@ -344,23 +344,29 @@ def _assign(run: _Fleet, start: Optional[tuple], deadline: float, offer: Callabl
     return _descent(run, legs, start, deadline, offer)
 
 
-def _flown(run: _Fleet, routes: np.ndarray, counts: np.ndarray) -> FleetSolution:
-    """Return the solution that flies the routes as they are, at the current points."""
-    fleet = run.fleet
+def _per_route(run: _Fleet, routes: np.ndarray, counts: np.ndarray,
+               solve: Callable) -> FleetSolution:
+    """Return the solution whose vehicle k flies ``solve(k, users, its sub-problem)``."""
     out = []
-    for k in range(fleet.k):
+    for k in range(run.fleet.k):
         users = tuple(int(u) for u in routes[k, :counts[k]])
         if not users:
             out.append(Route(k, (), None, None))
             continue
         sub = _sub_problem(run, k, users)
+        out.append(Route(k, users, sub, solve(k, users, sub)))
+    return _solution(run.fleet, out)
+
+
+def _flown(run: _Fleet, routes: np.ndarray, counts: np.ndarray) -> FleetSolution:
+    """Return the solution that flies the routes as they are, at the current points."""
+    def fly(k: int, users: tuple, sub: Problem) -> SolveResult:
         pts = np.array([run.points[k][u] for u in users], dtype=float).reshape(-1, 3)
         tour = build_tour(sub, pts, np.arange(len(users)))
-        feasible = tour.mission_time_s <= sub.vehicle.t_max_s
-        out.append(Route(k, users, sub, SolveResult(
-            'completed', True, "the assignment step's order at its points", tour, feasible,
-            0, 0.0, 0.0, 'default')))
-    return _solution(fleet, out)
+        return SolveResult('completed', True, "the assignment step's order at its points",
+                           tour, tour.mission_time_s <= sub.vehicle.t_max_s, 0, 0.0, 0.0,
+                           'default')
+    return _per_route(run, routes, counts, fly)
 
 
 def _sub_problem(run: _Fleet, k: int, users: tuple) -> Problem:
@@ -381,21 +387,16 @@ def _solution(fleet: FleetProblem, routes: list) -> FleetSolution:
 def _refine(run: _Fleet, routes: np.ndarray, counts: np.ndarray, deadline: float,
             stop: StopRequest) -> FleetSolution:
     """Return the solution of the default optimizer on each vehicle's users."""
-    fleet = run.fleet
-    out = []
-    busy = [k for k in range(fleet.k) if counts[k]]
-    for k in range(fleet.k):
-        users = tuple(int(u) for u in routes[k, :counts[k]])
-        if not users:
-            out.append(Route(k, (), None, None))
-            continue
-        sub = _sub_problem(run, k, users)
+    busy = [k for k in range(run.fleet.k) if counts[k]]
+
+    def refined(k: int, users: tuple, sub: Problem) -> SolveResult:
+        # The time left, shared by this route and the busy ones after it.
         left = max(deadline - time.monotonic(), 0.0)
         share = left / max(len([b for b in busy if b >= k]), 1)
         settings = replace(run.settings, time_limit_s=max(share, 1e-3),
                            seed=run.settings.seed + k)
-        out.append(Route(k, users, sub, solve_default(sub, settings, None, stop)))
-    return _solution(fleet, out)
+        return solve_default(sub, settings, None, stop)
+    return _per_route(run, routes, counts, refined)
 
 
 def _points_of(run: _Fleet, solution: FleetSolution) -> None:
